@@ -1,0 +1,66 @@
+//! Force on the cylinder, F = F_p + F_v, with Cd = Fx / (½ ρ U² D), Cl = Fy / (½ ρ U² D).
+//!
+//! * Pressure: the surface integral −∮ p n dS over the outermost ring of wall particles, whose
+//!   pressure is the Adami extrapolation of the fluid's (a kernel-weighted average over the
+//!   fluid within 2h, so the integral does not carry single particles' pressure noise).
+//! * Viscous: the reaction of the wall particles on the fluid in the Morris viscous sum,
+//!   −Σ_f m_f a_v,f|walls, an exact pairwise momentum exchange.
+
+use crate::particles::{Kind, Particles};
+use crate::scene::Cylinder;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Force {
+    pub fx: f64,
+    pub fy: f64,
+    pub cd: f64,
+    pub cl: f64,
+}
+
+/// Sum the force in index order (the result does not depend on the thread count).
+pub fn cylinder_force(
+    ps: &Particles,
+    cylinder: &Cylinder,
+    spacing: f64,
+    av_wall: &[[f64; 2]],
+    rho0: f64,
+    u_ref: f64,
+) -> Force {
+    let radius = 0.5 * cylinder.diameter;
+    let ring = radius - 0.5 * spacing;
+    let [cx, cy] = cylinder.center;
+    let (mut px, mut py, mut n_ring) = (0.0, 0.0, 0usize);
+    let (mut vx, mut vy) = (0.0, 0.0);
+    for i in 0..ps.len() {
+        match ps.kind[i] {
+            Kind::Wall => {
+                let (dx, dy) = (ps.x[i] - cx, ps.y[i] - cy);
+                let r = dx.hypot(dy);
+                if (r - ring).abs() < 0.25 * spacing && r > 0.0 {
+                    px -= ps.p[i] * dx / r;
+                    py -= ps.p[i] * dy / r;
+                    n_ring += 1;
+                }
+            }
+            Kind::Fluid => {
+                vx -= ps.mass[i] * av_wall[i][0];
+                vy -= ps.mass[i] * av_wall[i][1];
+            }
+            _ => {}
+        }
+    }
+    let ds = if n_ring > 0 {
+        2.0 * std::f64::consts::PI * radius / n_ring as f64
+    } else {
+        0.0
+    };
+    let (fx, fy) = (px * ds + vx, py * ds + vy);
+    let q = 0.5 * rho0 * u_ref * u_ref * cylinder.diameter;
+    Force {
+        fx,
+        fy,
+        cd: fx / q,
+        cl: fy / q,
+    }
+}

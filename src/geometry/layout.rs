@@ -1,0 +1,184 @@
+//! The initial particles of a scene: a square lattice of fluid, rings of wall particles inside
+//! the cylinder, wall layers for channel walls, and the inflow and outflow strips.
+//!
+//! Every boundary is at least one kernel support (2h) deep, so that no fluid particle sees a
+//! truncated neighbourhood.
+
+use super::neighbours::GridBounds;
+use super::Periodicity;
+use crate::particles::{Kind, Particle, Particles};
+use crate::scene::{Scene, XBoundary, YBoundary};
+use std::f64::consts::PI;
+
+/// Geometry derived from the scene that the solver needs after set-up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// Lattice spacings (the spacing adjusted so that the domain holds a whole number of particles).
+    pub dx: f64,
+    pub dy: f64,
+    /// Depth of the inflow and outflow strips (a whole number of lattice layers ≥ 2h).
+    pub strip_depth: f64,
+    /// Box that every particle lies in (domain plus strips and walls).
+    pub bounds: GridBounds,
+    pub periodicity: Periodicity,
+}
+
+/// Number of lattice layers needed to cover one kernel support.
+pub fn layers_for_support(h: f64, spacing: f64) -> usize {
+    ((2.0 * h / spacing) - 1e-9).ceil() as usize
+}
+
+pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
+    let dom = &scene.domain;
+    let d = scene.particles.spacing;
+    let h = scene.smoothing_length();
+    let rho0 = scene.fluid.density;
+    let nx = (dom.width() / d).round().max(1.0) as usize;
+    let ny = (dom.height() / d).round().max(1.0) as usize;
+    let dx = dom.width() / nx as f64;
+    let dy = dom.height() / ny as f64;
+    let n_strip = layers_for_support(h, dx.min(dy));
+    let strip_depth = n_strip as f64 * dx;
+    let n_wall = layers_for_support(h, dy).max(3);
+    let mass = rho0 * dx * dy;
+    let lattice = |kind, x, y| Particle {
+        kind,
+        x,
+        y,
+        mass,
+        diameter: d,
+        h,
+        rho: rho0,
+        ..Default::default()
+    };
+
+    let mut ps = Particles::default();
+    let inside_cylinder = |x: f64, y: f64| -> bool {
+        scene.cylinder.as_ref().is_some_and(|c| {
+            let r = ((x - c.center[0]).powi(2) + (y - c.center[1]).powi(2)).sqrt();
+            // Fluid centres stay a little off the surface: the outermost wall ring is at R − d/2.
+            r < 0.5 * c.diameter + 0.4 * d
+        })
+    };
+    for j in 0..ny {
+        let y = dom.y_min + (j as f64 + 0.5) * dy;
+        for i in 0..nx {
+            let x = dom.x_min + (i as f64 + 0.5) * dx;
+            if !inside_cylinder(x, y) {
+                ps.push(lattice(Kind::Fluid, x, y));
+            }
+        }
+    }
+    // Inflow and outflow strips continue the lattice beyond the x ends.
+    let (x_lo, x_hi) = if dom.x_boundary == XBoundary::InflowOutflow {
+        for k in 0..n_strip {
+            for j in 0..ny {
+                let y = dom.y_min + (j as f64 + 0.5) * dy;
+                ps.push(lattice(Kind::Inlet, dom.x_min - (k as f64 + 0.5) * dx, y));
+                ps.push(lattice(Kind::Outlet, dom.x_max + (k as f64 + 0.5) * dx, y));
+            }
+        }
+        (dom.x_min - strip_depth, dom.x_max + strip_depth)
+    } else {
+        (dom.x_min, dom.x_max)
+    };
+    // Channel walls: layers below y_min and above y_max over the whole x range.
+    let (y_lo, y_hi) = if dom.y_boundary == YBoundary::Walls {
+        let columns = ((x_hi - x_lo) / dx).round() as usize;
+        for k in 0..n_wall {
+            for i in 0..columns {
+                let x = x_lo + (i as f64 + 0.5) * dx;
+                ps.push(lattice(Kind::Wall, x, dom.y_min - (k as f64 + 0.5) * dy));
+                ps.push(lattice(Kind::Wall, x, dom.y_max + (k as f64 + 0.5) * dy));
+            }
+        }
+        let depth = n_wall as f64 * dy;
+        (dom.y_min - depth, dom.y_max + depth)
+    } else {
+        (dom.y_min, dom.y_max)
+    };
+    // Cylinder: concentric rings of wall particles at R − (k + ½) d, each particle carrying the
+    // mass of its ring segment.
+    if let Some(c) = &scene.cylinder {
+        let radius = 0.5 * c.diameter;
+        for k in 0..c.wall_layers {
+            let r = radius - (k as f64 + 0.5) * d;
+            if r <= 0.25 * d {
+                let p = Particle {
+                    mass: rho0 * PI * (r.max(0.0) + 0.5 * d).powi(2),
+                    ..lattice(Kind::Wall, c.center[0], c.center[1])
+                };
+                ps.push(p);
+                break;
+            }
+            let n = ((2.0 * PI * r / d).round() as usize).max(3);
+            let seg = 2.0 * PI * r / n as f64;
+            for m in 0..n {
+                let a = 2.0 * PI * (m as f64 + 0.5 * (k % 2) as f64) / n as f64;
+                let p = Particle {
+                    mass: rho0 * seg * d,
+                    ..lattice(
+                        Kind::Wall,
+                        c.center[0] + r * a.cos(),
+                        c.center[1] + r * a.sin(),
+                    )
+                };
+                ps.push(p);
+            }
+        }
+    }
+    let periodicity = Periodicity {
+        x_min: dom.x_min,
+        period_x: if dom.x_boundary == XBoundary::Periodic {
+            dom.width()
+        } else {
+            0.0
+        },
+        y_min: dom.y_min,
+        period_y: if dom.y_boundary == YBoundary::Periodic {
+            dom.height()
+        } else {
+            0.0
+        },
+    };
+    let layout = Layout {
+        dx,
+        dy,
+        strip_depth,
+        bounds: GridBounds {
+            x_min: x_lo,
+            x_max: x_hi,
+            y_min: y_lo,
+            y_max: y_hi,
+        },
+        periodicity,
+    };
+    (ps, layout)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_single_has_the_papers_particle_count() {
+        let scene = Scene::load("seed-single").unwrap();
+        let (ps, layout) = build_initial_particles(&scene);
+        let fluid = ps.count(Kind::Fluid);
+        // The paper: 29,700 fine particles; ±5 %.
+        assert!((fluid as f64 - 29_700.0).abs() < 0.05 * 29_700.0, "{fluid}");
+        assert!(layout.strip_depth >= 2.0 * scene.smoothing_length());
+        // Three rings of wall particles (28 + 22 + 16 at d = 0.1).
+        assert_eq!(ps.count(Kind::Wall), 66);
+        assert_eq!(ps.count(Kind::Inlet), ps.count(Kind::Outlet));
+    }
+
+    #[test]
+    fn channel_walls_cover_one_support() {
+        let scene = Scene::load("poiseuille").unwrap();
+        let (ps, layout) = build_initial_particles(&scene);
+        assert_eq!(ps.count(Kind::Fluid), 400);
+        assert!(layout.bounds.y_min <= -2.0 * scene.smoothing_length());
+        assert_eq!(ps.count(Kind::Inlet), 0);
+    }
+}

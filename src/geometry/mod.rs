@@ -1,0 +1,11 @@
+//! Space: periodic wrap, the cell-linked neighbour search, and the initial particle layout.
+
+mod layout;
+mod neighbours;
+mod pairs;
+mod periodic;
+
+pub use layout::{build_initial_particles, Layout};
+pub use neighbours::{GridBounds, NeighbourList};
+pub use pairs::{Pair, PairTable};
+pub use periodic::Periodicity;

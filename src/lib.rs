@@ -1,0 +1,23 @@
+//! karman: 2D incompressible SPH flow around a circular cylinder, with multi-resolution
+//! subdomains, as a co-simulation component (Rust API, C ABI, FMI 2.0 FMU).
+//!
+//! The step ([`Simulation::step`]) follows the seed paper's §2.1: neighbours → wall boundary →
+//! viscous and body forces → density relaxation (K predictor–corrector iterations) → force on
+//! the cylinder → particle shifting → inflow/outflow exchange. See `ARCHITECTURE.md`.
+
+// Particle data is struct-of-arrays: index loops over several arrays at once are the idiom.
+#![allow(clippy::needless_range_loop)]
+
+pub mod boundary;
+pub mod diagnostics;
+pub mod geometry;
+pub mod kernel;
+pub mod output;
+pub mod particles;
+pub mod run;
+pub mod scene;
+pub mod solver;
+
+pub use diagnostics::{Force, ProbeValues};
+pub use scene::{Scene, SceneError};
+pub use solver::{SimError, Simulation, State, StepReport};

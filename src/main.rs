@@ -1,0 +1,163 @@
+//! `karman`: run scenes from the command line.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use karman::run::{run_scene, RunConfig};
+use karman::scene::{builtin, Scene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "karman",
+    version,
+    about = "2D incompressible SPH flow around a cylinder"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene (built-in name or .toml file) and write its outputs.
+    Run(RunArgs),
+    /// Print a built-in scene as TOML, to copy and edit.
+    Scene {
+        /// One of the built-in scene names.
+        name: String,
+    },
+    /// List the built-in scenes.
+    Scenes,
+}
+
+#[derive(clap::Args, Default)]
+struct RunArgs {
+    /// Built-in scene name or path to a scene .toml file.
+    #[arg(default_value = builtin::DEFAULT)]
+    scene: String,
+    /// Output folder (default: out/SCENE).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// End time (overrides the scene's time.t_end).
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// Override a scene value, e.g. --set fluid.re=200 (repeatable).
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    set: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command.unwrap_or(Command::Run(RunArgs {
+        scene: builtin::DEFAULT.into(),
+        ..Default::default()
+    })) {
+        Command::Run(args) => run(args),
+        Command::Scene { name } => match builtin::text(&name) {
+            Some(text) => {
+                print!("{text}");
+                Ok(())
+            }
+            None => Err(format!(
+                "no built-in scene `{name}` (built in: {})",
+                builtin::NAMES.join(", ")
+            )),
+        },
+        Command::Scenes => {
+            for name in builtin::NAMES {
+                println!("{name}");
+            }
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("karman: error: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: RunArgs) -> Result<(), String> {
+    if let Some(n) = args.threads {
+        if n == 0 {
+            return Err("--threads must be at least 1".into());
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| format!("--threads: {e}"))?;
+    }
+    let mut scene = Scene::load(&args.scene).map_err(|e| e.to_string())?;
+    if !args.set.is_empty() {
+        scene = scene.with_overrides(&args.set).map_err(|e| e.to_string())?;
+    }
+    if let Some(t) = args.t_end {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(format!("--t-end must be a positive number, got {t}"));
+        }
+    }
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let t_end = args.t_end.unwrap_or(scene.time.t_end);
+    let cfg = RunConfig {
+        out_dir: Some(out.clone()),
+        t_end: Some(t_end),
+        picture: Some(karman::output::picture::vorticity_png),
+    };
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((t_end * 1000.0).round() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} t = {msg} / {prefix}  ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_prefix(format!("{t_end}"));
+    eprintln!(
+        "karman: running `{}` to t = {t_end}, output in {}",
+        scene.name,
+        out.display()
+    );
+    let mut on_step = |sim: &karman::Simulation| {
+        bar.set_position((sim.time() * 1000.0).round() as u64);
+        bar.set_message(format!("{:.2}", sim.time()));
+    };
+    let result = run_scene(&scene, &cfg, &mut on_step);
+    bar.finish_and_clear();
+    match result {
+        Ok(s) => {
+            let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.4}"));
+            eprintln!(
+                "karman: done: {} steps in {:.1} s, {:.0} fluid particles, St(probe) {}, St(lift) {}, mean Cd {}, Cl amplitude {}",
+                s.steps,
+                s.wall_seconds,
+                s.particles_mean,
+                fmt(s.strouhal_probe),
+                fmt(s.strouhal_lift),
+                fmt(s.cd_mean),
+                fmt(s.cl_amplitude)
+            );
+            eprintln!("karman: summary in {}", out.join("summary.json").display());
+            Ok(())
+        }
+        Err(f) => Err(format!(
+            "run failed at t = {:.4}: {} (outputs up to then are in {})",
+            f.summary.t_end,
+            f.cause,
+            out.display()
+        )),
+    }
+}

@@ -1,0 +1,194 @@
+//! PNG picture of the vorticity field, read like the seed's Fig. 3: a diverging colour map
+//! (blue clockwise, red counter-clockwise), the cylinder in grey, axes in cylinder diameters.
+//! The field is the Shepard interpolation of the particles' vorticity on the pixel grid.
+
+use crate::kernel::WendlandC2;
+use crate::particles::Kind;
+use crate::solver::Simulation;
+use plotters::prelude::*;
+use std::io;
+use std::path::Path;
+
+/// Pixels per unit length of the plot (capped so that large domains stay readable files).
+fn pixels_per_unit(width: f64, height: f64) -> f64 {
+    (1400.0 / width).min(700.0 / height).clamp(10.0, 400.0)
+}
+
+/// Blue–white–red colour for s ∈ [−1, 1].
+fn diverging(s: f64) -> RGBColor {
+    let s = s.clamp(-1.0, 1.0);
+    let (r, g, b) = if s < 0.0 {
+        let t = -s;
+        (1.0 - 0.85 * t, 1.0 - 0.7 * t, 1.0 - 0.25 * t)
+    } else {
+        (1.0 - 0.25 * s, 1.0 - 0.8 * s, 1.0 - 0.85 * s)
+    };
+    RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
+}
+
+/// Interpolated vorticity on a grid of cells (binning of the fluid particles by 2h).
+struct Field<'a> {
+    sim: &'a Simulation,
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    bins: Vec<Vec<u32>>,
+}
+
+impl<'a> Field<'a> {
+    fn new(sim: &'a Simulation) -> Self {
+        let b = sim.layout().bounds;
+        let cell = 2.0 * sim.parameters().h_max;
+        let nx = ((b.x_max - b.x_min) / cell).ceil() as usize + 1;
+        let ny = ((b.y_max - b.y_min) / cell).ceil() as usize + 1;
+        let mut bins = vec![Vec::new(); nx * ny];
+        let ps = sim.particles();
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let cx = (((ps.x[i] - b.x_min) / cell).floor().max(0.0) as usize).min(nx - 1);
+            let cy = (((ps.y[i] - b.y_min) / cell).floor().max(0.0) as usize).min(ny - 1);
+            bins[cy * nx + cx].push(i as u32);
+        }
+        Field {
+            sim,
+            x0: b.x_min,
+            y0: b.y_min,
+            cell,
+            nx,
+            ny,
+            bins,
+        }
+    }
+
+    fn vorticity(&self, x: f64, y: f64) -> Option<f64> {
+        let ps = self.sim.particles();
+        let per = self.sim.periodicity();
+        let cx = ((x - self.x0) / self.cell).floor() as i64;
+        let cy = ((y - self.y0) / self.cell).floor() as i64;
+        let (mut sw, mut so) = (0.0, 0.0);
+        for oy in -1..=1 {
+            let mut ky = cy + oy;
+            if per.period_y > 0.0 {
+                ky = ky.rem_euclid(self.ny as i64);
+            }
+            for ox in -1..=1 {
+                let mut kx = cx + ox;
+                if per.period_x > 0.0 {
+                    kx = kx.rem_euclid(self.nx as i64);
+                }
+                if kx < 0 || ky < 0 || kx >= self.nx as i64 || ky >= self.ny as i64 {
+                    continue;
+                }
+                for &j in &self.bins[ky as usize * self.nx + kx as usize] {
+                    let j = j as usize;
+                    let (dx, dy) = per.delta(x, y, ps.x[j], ps.y[j]);
+                    let r = (dx * dx + dy * dy).sqrt();
+                    let w = WendlandC2::w(r, ps.h[j]) * ps.mass[j] / ps.rho[j];
+                    sw += w;
+                    so += w * ps.vorticity[j];
+                }
+            }
+        }
+        (sw > 1e-3 * sw.max(1.0)).then(|| so / sw)
+    }
+}
+
+/// Draw the vorticity field of `sim` now into a PNG at `path`.
+pub fn vorticity_png(sim: &Simulation, path: &Path) -> io::Result<()> {
+    draw(sim, path).map_err(|e| io::Error::other(format!("picture {}: {e}", path.display())))
+}
+
+fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let scene = sim.scene();
+    let dom = &scene.domain;
+    let ppu = pixels_per_unit(dom.width(), dom.height());
+    let (plot_w, plot_h) = ((dom.width() * ppu) as u32, (dom.height() * ppu) as u32);
+    let (w, h) = (plot_w + 150, plot_h + 90);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (main, bar) = root.split_horizontally(w - 90);
+    let range = scene.output.vorticity_range;
+    let mut chart = ChartBuilder::on(&main)
+        .caption(
+            format!(
+                "vorticity — {} (Re = {}), t = {:.2}",
+                scene.name,
+                scene.fluid.re,
+                sim.time()
+            ),
+            ("sans-serif", 18),
+        )
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(dom.x_min..dom.x_max, dom.y_min..dom.y_max)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x / D")
+        .y_desc("y / D")
+        .draw()?;
+    let field = Field::new(sim);
+    let area = chart.plotting_area();
+    let (xr, yr) = area.get_pixel_range();
+    let (npx, npy) = ((xr.end - xr.start) as usize, (yr.end - yr.start) as usize);
+    let rows: Vec<Vec<RGBColor>> = {
+        use rayon::prelude::*;
+        (0..npy)
+            .into_par_iter()
+            .map(|py| {
+                let y = dom.y_max - (py as f64 + 0.5) / npy as f64 * dom.height();
+                (0..npx)
+                    .map(|px| {
+                        let x = dom.x_min + (px as f64 + 0.5) / npx as f64 * dom.width();
+                        match field.vorticity(x, y) {
+                            Some(om) => diverging(om / range),
+                            None => RGBColor(200, 200, 200),
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    for (py, row) in rows.iter().enumerate() {
+        let y = dom.y_max - (py as f64 + 0.5) / npy as f64 * dom.height();
+        for (px, c) in row.iter().enumerate() {
+            let x = dom.x_min + (px as f64 + 0.5) / npx as f64 * dom.width();
+            area.draw_pixel((x, y), c)?;
+        }
+    }
+    if let Some(c) = &scene.cylinder {
+        let r_px = (0.5 * c.diameter * ppu).round() as i32;
+        area.draw(&Circle::new(
+            (c.center[0], c.center[1]),
+            r_px,
+            ShapeStyle::from(&RGBColor(90, 90, 90)).filled(),
+        ))?;
+    }
+    // Colour bar.
+    let bar = bar.margin(40, 40, 10, 40);
+    let (bw, bh) = bar.dim_in_pixel();
+    for k in 0..bh {
+        let s = 1.0 - 2.0 * k as f64 / (bh.max(2) - 1) as f64;
+        bar.draw(&Rectangle::new(
+            [(0, k as i32), (bw as i32 / 3, k as i32 + 1)],
+            diverging(s).filled(),
+        ))?;
+    }
+    let style = ("sans-serif", 13).into_font();
+    for (s, label) in [
+        (1.0, format!("+{range}")),
+        (0.0, "0".into()),
+        (-1.0, format!("−{range}")),
+    ] {
+        let k = ((1.0 - s) / 2.0 * (bh as f64 - 1.0)) as i32;
+        bar.draw(&Text::new(label, (bw as i32 / 3 + 4, k - 6), style.clone()))?;
+    }
+    bar.draw(&Text::new("ω", (0, -20), ("sans-serif", 16).into_font()))?;
+    root.present()?;
+    Ok(())
+}

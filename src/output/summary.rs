@@ -1,0 +1,54 @@
+//! `summary.json`: the figures of a run. Values that could not be measured are `null`, never NaN.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub scene: String,
+    /// "ok", or "failed" with `error` saying why.
+    pub status: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    pub re: f64,
+    /// Time reached (the requested end unless the run failed).
+    pub t_end: f64,
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub threads: usize,
+    pub particles_mean: f64,
+    pub particles_final: usize,
+    pub particle_steps_per_second: f64,
+    /// Start of the analysis window for St, mean Cd and Cl amplitude.
+    pub analysis_start: f64,
+    pub strouhal_probe: Option<f64>,
+    pub strouhal_lift: Option<f64>,
+    pub cd_mean: Option<f64>,
+    /// √2 × rms of Cl about its mean over the analysis window.
+    pub cl_amplitude: Option<f64>,
+    /// rms of Cl above 3× the shedding frequency over the rms at and below it.
+    pub cl_high_frequency_ratio: Option<f64>,
+    pub mean_iterations: f64,
+    pub max_density_error: f64,
+    pub mean_density_error: f64,
+    pub mass_initial: f64,
+    pub mass_in: f64,
+    pub mass_out: f64,
+    pub mass_final: f64,
+    pub particles_entered: u64,
+    pub particles_left: u64,
+    pub backflow_removed: u64,
+    pub dt_mean: f64,
+    pub vtk_frames: usize,
+    pub stage_seconds: StageSeconds,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageSeconds {
+    pub neighbours: f64,
+    pub walls: f64,
+    pub viscosity: f64,
+    pub relaxation: f64,
+    pub shifting: f64,
+    pub open_boundaries: f64,
+    pub output: f64,
+}

@@ -1,0 +1,336 @@
+//! A whole run of a scene with its outputs: `forces.csv`, `probes.csv`, `vtk/particles.pvd`,
+//! vorticity pictures and `summary.json`. Used by the CLI; the library user can drive a
+//! [`Simulation`] directly instead.
+//!
+//! Outputs are flushed as they are written: a run that fails (unstable step, I/O error) or is
+//! interrupted leaves valid CSV and VTK files up to that point, and a failed run still writes
+//! its `summary.json` with `status = "failed"` and the cause.
+
+use crate::diagnostics::spectrum::{dominant_frequency, high_frequency_ratio};
+use crate::output::csv::CsvWriter;
+use crate::output::summary::{StageSeconds, Summary};
+use crate::output::vtk::VtkSeries;
+use crate::scene::Scene;
+use crate::solver::{SimError, Simulation};
+use std::io;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Draws a picture of the simulation into a PNG file (provided by the CLI build).
+pub type PictureFn = fn(&Simulation, &Path) -> io::Result<()>;
+
+/// How to run.
+#[derive(Clone, Default)]
+pub struct RunConfig {
+    /// Output folder; `None` writes nothing.
+    pub out_dir: Option<PathBuf>,
+    /// End time (defaults to the scene's `time.t_end`).
+    pub t_end: Option<f64>,
+    /// Picture writer for the end of the run and the scene's snapshot times.
+    pub picture: Option<PictureFn>,
+}
+
+/// The per-step series a summary is computed from.
+#[derive(Debug, Clone, Default)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub cd: Vec<f64>,
+    pub cl: Vec<f64>,
+    pub probe_vorticity: Vec<f64>,
+    pub density_error: Vec<f64>,
+    pub iterations: Vec<usize>,
+    pub fluid_particles: Vec<usize>,
+}
+
+/// A run that stopped early: the summary so far (also written to disk) and the cause.
+#[derive(Debug)]
+pub struct RunFailure {
+    pub summary: Box<Summary>,
+    pub cause: String,
+}
+
+impl std::fmt::Display for RunFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.cause)
+    }
+}
+
+struct Writers {
+    dir: PathBuf,
+    forces: CsvWriter,
+    probes: Option<CsvWriter>,
+    vtk: Option<VtkSeries>,
+}
+
+impl Writers {
+    fn create(dir: &Path, sim: &Simulation) -> io::Result<Writers> {
+        std::fs::create_dir_all(dir)?;
+        let header = |cols: &[&str]| cols.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let forces = CsvWriter::create(
+            &dir.join("forces.csv"),
+            &header(&["t", "fx", "fy", "cd", "cl"]),
+        )?;
+        let scene = sim.scene();
+        let probes = if scene.probes.is_empty() {
+            None
+        } else {
+            let mut cols = vec!["t".to_string()];
+            for (k, _) in scene.probes.iter().enumerate() {
+                for q in ["vorticity", "u", "v", "p"] {
+                    cols.push(format!("probe{k}_{q}"));
+                }
+            }
+            Some(CsvWriter::create(&dir.join("probes.csv"), &cols)?)
+        };
+        let vtk = if scene.output.vtk_interval > 0.0 {
+            Some(VtkSeries::new(&dir.join("vtk"))?)
+        } else {
+            None
+        };
+        Ok(Writers {
+            dir: dir.to_path_buf(),
+            forces,
+            probes,
+            vtk,
+        })
+    }
+}
+
+/// Run a scene to its end time with the given outputs; `on_step` is called after every step
+/// (progress bars).
+pub fn run_scene(
+    scene: &Scene,
+    cfg: &RunConfig,
+    on_step: &mut dyn FnMut(&Simulation),
+) -> Result<Summary, RunFailure> {
+    let started = Instant::now();
+    let fail = |summary: Summary, cause: String| RunFailure {
+        summary: Box::new(summary),
+        cause,
+    };
+    let mut sim = Simulation::new(scene).map_err(|e| fail(Summary::default(), e.to_string()))?;
+    let t_end = cfg.t_end.unwrap_or(scene.time.t_end);
+    let mut series = Series::default();
+    let mut writers = match &cfg.out_dir {
+        Some(dir) => Some(Writers::create(dir, &sim).map_err(|e| {
+            fail(
+                Summary::default(),
+                format!("cannot write to {}: {e}", dir.display()),
+            )
+        })?),
+        None => None,
+    };
+    let mut output_seconds = 0.0;
+    let vtk_interval = scene.output.vtk_interval;
+    let mut next_vtk = 0.0;
+    let mut snapshots: Vec<f64> = scene
+        .output
+        .snapshots
+        .iter()
+        .copied()
+        .filter(|&t| t < t_end)
+        .collect();
+    snapshots.sort_by(f64::total_cmp);
+    let mut outcome: Result<(), String> = Ok(());
+    let write_outputs = |sim: &Simulation,
+                         writers: &mut Option<Writers>,
+                         next_vtk: &mut f64,
+                         snapshots: &mut Vec<f64>|
+     -> io::Result<()> {
+        let Some(w) = writers else { return Ok(()) };
+        let t = sim.time();
+        let f = sim.force();
+        w.forces.row(&[t, f.fx, f.fy, f.cd, f.cl])?;
+        if let Some(pw) = &mut w.probes {
+            let mut row = vec![t];
+            for p in sim.probes() {
+                row.extend([p.vorticity, p.u, p.v, p.p]);
+            }
+            pw.row(&row)?;
+        }
+        if let Some(vtk) = &mut w.vtk {
+            if t + 1e-9 >= *next_vtk {
+                vtk.write(sim.particles(), t)?;
+                while *next_vtk <= t + 1e-9 {
+                    *next_vtk += vtk_interval;
+                }
+            }
+        }
+        if let (Some(draw), Some(&first)) = (cfg.picture, snapshots.first()) {
+            if t + 1e-9 >= first {
+                draw(sim, &w.dir.join(format!("vorticity_t{first:.0}.png")))?;
+                snapshots.remove(0);
+            }
+        }
+        Ok(())
+    };
+    // The initial state is frame 0 of the VTK series.
+    if let Some(w) = &mut writers {
+        if let Some(vtk) = &mut w.vtk {
+            if let Err(e) = vtk.write(sim.particles(), 0.0) {
+                outcome = Err(format!("writing VTK: {e}"));
+            }
+            next_vtk = vtk_interval;
+        }
+    }
+    while outcome.is_ok() && sim.time() < t_end - 1e-9 {
+        let remaining = t_end - sim.time();
+        let step = if sim.stable_time_step() >= remaining {
+            sim.advance(remaining)
+                .map(|r| r.last().copied().unwrap_or_default())
+        } else {
+            sim.step()
+        };
+        match step {
+            Ok(report) => {
+                series.t.push(sim.time());
+                series.cd.push(report.force.cd);
+                series.cl.push(report.force.cl);
+                series.density_error.push(report.relaxation.mean_error);
+                series.iterations.push(report.relaxation.iterations);
+                series.fluid_particles.push(sim.fluid_count());
+                if let Some(p) = sim.scene().probes.first() {
+                    series.probe_vorticity.push(sim.probe(p.x, p.y).vorticity);
+                }
+                let t0 = Instant::now();
+                if let Err(e) = write_outputs(&sim, &mut writers, &mut next_vtk, &mut snapshots) {
+                    outcome = Err(format!("writing outputs: {e}"));
+                }
+                output_seconds += t0.elapsed().as_secs_f64();
+                on_step(&sim);
+            }
+            Err(e @ SimError::Unstable { .. }) => outcome = Err(e.to_string()),
+            Err(e) => outcome = Err(e.to_string()),
+        }
+    }
+    // Closing picture.
+    if let (Some(w), Some(draw)) = (&writers, cfg.picture) {
+        let name = if outcome.is_ok() {
+            "vorticity_final.png"
+        } else {
+            "vorticity_at_failure.png"
+        };
+        if let Err(e) = draw(&sim, &w.dir.join(name)) {
+            if outcome.is_ok() {
+                outcome = Err(format!("writing picture: {e}"));
+            }
+        }
+    }
+    let mut summary = summarize(&sim, &series, started.elapsed().as_secs_f64());
+    summary.stage_seconds.output = output_seconds;
+    summary.vtk_frames = writers
+        .as_ref()
+        .and_then(|w| w.vtk.as_ref())
+        .map_or(0, |v| v.frame_count());
+    if let Err(cause) = &outcome {
+        summary.status = "failed".into();
+        summary.error = Some(cause.clone());
+    }
+    if let Some(w) = &writers {
+        let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+        if let Err(e) = std::fs::write(w.dir.join("summary.json"), text + "\n") {
+            if outcome.is_ok() {
+                outcome = Err(format!("writing summary.json: {e}"));
+            }
+        }
+    }
+    match outcome {
+        Ok(()) => Ok(summary),
+        Err(cause) => Err(fail(summary, cause)),
+    }
+}
+
+/// Figures of a run from its series.
+pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
+    let scene = sim.scene();
+    let totals = sim.totals();
+    let t_end = sim.time();
+    let start = scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end);
+    let u = scene.fluid.reference_velocity;
+    let d = scene
+        .cylinder
+        .as_ref()
+        .map_or(scene.fluid.reference_length, |c| c.diameter);
+    let st = |f: Option<f64>| f.map(|f| f * d / u).filter(|v| v.is_finite());
+    let window = |v: &[f64]| -> Vec<f64> {
+        s.t.iter()
+            .zip(v)
+            .filter(|(&t, _)| t >= start)
+            .map(|(_, &x)| x)
+            .collect()
+    };
+    let has_cylinder = scene.cylinder.is_some();
+    let cd_w = window(&s.cd);
+    let cl_w = window(&s.cl);
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let cd_mean = if has_cylinder { mean(&cd_w) } else { None };
+    let cl_amplitude = if has_cylinder {
+        mean(&cl_w).map(|m| {
+            (2.0 * cl_w.iter().map(|c| (c - m).powi(2)).sum::<f64>() / cl_w.len() as f64).sqrt()
+        })
+    } else {
+        None
+    };
+    let f_lift = if has_cylinder {
+        dominant_frequency(&s.t, &s.cl, start)
+    } else {
+        None
+    };
+    let f_probe = if s.probe_vorticity.is_empty() {
+        None
+    } else {
+        dominant_frequency(&s.t, &s.probe_vorticity, start)
+    };
+    let f_shed = f_probe.or(f_lift);
+    let noise = match (has_cylinder, f_shed) {
+        (true, Some(f)) => high_frequency_ratio(&s.t, &s.cl, start, 3.0 * f),
+        _ => None,
+    };
+    let steps = totals.steps.max(1) as f64;
+    let particles_mean = if s.fluid_particles.is_empty() {
+        sim.fluid_count() as f64
+    } else {
+        s.fluid_particles.iter().sum::<usize>() as f64 / s.fluid_particles.len() as f64
+    };
+    let st_times = sim.stage_times();
+    Summary {
+        scene: scene.name.clone(),
+        status: "ok".into(),
+        error: None,
+        re: scene.fluid.re,
+        t_end,
+        steps: totals.steps,
+        wall_seconds,
+        threads: rayon::current_num_threads(),
+        particles_mean,
+        particles_final: sim.fluid_count(),
+        particle_steps_per_second: totals.fluid_particle_steps as f64 / wall_seconds.max(1e-9),
+        analysis_start: start,
+        strouhal_probe: st(f_probe),
+        strouhal_lift: st(f_lift),
+        cd_mean: cd_mean.filter(|v| v.is_finite()),
+        cl_amplitude: cl_amplitude.filter(|v| v.is_finite()),
+        cl_high_frequency_ratio: noise.filter(|v| v.is_finite()),
+        mean_iterations: totals.iterations as f64 / steps,
+        max_density_error: totals.max_density_error,
+        mean_density_error: mean(&s.density_error).unwrap_or(0.0),
+        mass_initial: totals.mass_initial,
+        mass_in: totals.mass_in,
+        mass_out: totals.mass_out,
+        mass_final: sim.fluid_mass(),
+        particles_entered: totals.particles_entered,
+        particles_left: totals.particles_left,
+        backflow_removed: totals.backflow_removed,
+        dt_mean: if totals.steps > 0 { t_end / steps } else { 0.0 },
+        vtk_frames: 0,
+        stage_seconds: StageSeconds {
+            neighbours: st_times.neighbours.as_secs_f64(),
+            walls: st_times.walls.as_secs_f64(),
+            viscosity: st_times.viscosity.as_secs_f64(),
+            relaxation: st_times.relaxation.as_secs_f64(),
+            shifting: st_times.shifting.as_secs_f64(),
+            open_boundaries: st_times.open_boundaries.as_secs_f64(),
+            output: 0.0,
+        },
+    }
+}

@@ -1,0 +1,191 @@
+//! Built-in scenes, kept as commented TOML so that `karman scene NAME` prints what is run.
+
+/// Names of the built-in scenes; the first is the default main job.
+pub const NAMES: &[&str] = &["seed-single", "re100", "taylor-green", "poiseuille"];
+
+/// The default scene (the seed's case).
+pub const DEFAULT: &str = "seed-single";
+
+/// TOML text of a built-in scene.
+pub fn text(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "seed-single" => SEED_SINGLE,
+        "re100" => RE100,
+        "taylor-green" => TAYLOR_GREEN,
+        "poiseuille" => POISEUILLE,
+        _ => return None,
+    })
+}
+
+const SEED_SINGLE: &str = r#"# The seed's case (Izawa et al., section 2.3) with fine particles only:
+# a cylinder of diameter 1 in a uniform stream, Re = 1000, particles of diameter 0.1,
+# dt = 0.01, inflow/outflow in x, periodic in y, a 30 x 10 domain (300 D^2, about 29,900
+# fluid particles), the vorticity probe at (10, 0).
+name = "seed-single"
+
+[fluid]
+re = 1000.0
+
+[domain]
+x_min = -10.0
+x_max = 20.0
+y_min = -5.0
+y_max = 5.0
+x_boundary = "inflow-outflow"
+y_boundary = "periodic"
+
+[particles]
+spacing = 0.1
+h_factor = 1.3
+
+[cylinder]
+center = [0.0, 0.0]
+diameter = 1.0
+wall_layers = 3
+
+[inflow]
+u = 1.0
+v = 0.0
+profile = "uniform"
+ramp_time = 0.0          # impulsive start: uniform flow everywhere at t = 0
+
+[initial]
+velocity = "inflow"
+
+[time]
+dt_max = 0.01
+t_end = 100.0
+cfl = 0.25
+
+[solver]
+iterations = 10          # the seed's fixed K
+shifting = 2.0
+
+[[probes]]
+x = 10.0
+y = 0.0
+
+[output]
+vtk_interval = 2.0
+snapshots = [50.0]
+vorticity_range = 5.0
+
+[analysis]
+start = 40.0             # St, mean Cd and Cl amplitude from t = 40 on
+"#;
+
+const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
+# mean Cd = 1.32-1.35 (unconfined). Domain height 16 D (blockage 1/16), 10 particles per
+# diameter, inflow 8 D upstream, outflow 24 D downstream, periodic in y.
+name = "re100"
+
+[fluid]
+re = 100.0
+
+[domain]
+x_min = -8.0
+x_max = 24.0
+y_min = -8.0
+y_max = 8.0
+x_boundary = "inflow-outflow"
+y_boundary = "periodic"
+
+[particles]
+spacing = 0.1
+h_factor = 1.3
+
+[cylinder]
+center = [0.0, 0.0]
+diameter = 1.0
+wall_layers = 3
+
+[inflow]
+u = 1.0
+ramp_time = 0.0
+
+[initial]
+velocity = "inflow"
+
+[time]
+dt_max = 0.01
+t_end = 200.0
+cfl = 0.25
+
+[solver]
+iterations = 10
+shifting = 2.0
+
+[[probes]]
+x = 10.0
+y = 0.0
+
+[output]
+vtk_interval = 5.0
+snapshots = [100.0]
+vorticity_range = 3.0
+
+[analysis]
+start = 100.0
+"#;
+
+const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:
+# u = -e^{bt} cos(2 pi x) sin(2 pi y), v = e^{bt} sin(2 pi x) cos(2 pi y), b = -8 pi^2 / Re;
+# the kinetic energy decays as e^{2bt}. No cylinder, no inflow, no probes.
+name = "taylor-green"
+
+[fluid]
+re = 100.0
+
+[domain]
+x_min = 0.0
+x_max = 1.0
+y_min = 0.0
+y_max = 1.0
+x_boundary = "periodic"
+y_boundary = "periodic"
+
+[particles]
+spacing = 0.02
+h_factor = 1.3
+
+[initial]
+velocity = "taylor-green"
+
+[time]
+dt_max = 0.005
+t_end = 0.5
+
+[output]
+vtk_interval = 0.1
+vorticity_range = 10.0
+"#;
+
+const POISEUILLE: &str = r#"# Plane Poiseuille flow: a channel of width 1 between no-slip walls, periodic in x, driven by
+# the body force g = 8 nu U / L^2 so that the steady centreline velocity is U = 1 (Re = 10
+# on the centreline velocity and the width). Steady profile u(y) = 4 U y (1 - y).
+name = "poiseuille"
+body_force = [0.8, 0.0]
+
+[fluid]
+re = 10.0
+
+[domain]
+x_min = 0.0
+x_max = 1.0
+y_min = 0.0
+y_max = 1.0
+x_boundary = "periodic"
+y_boundary = "walls"
+
+[particles]
+spacing = 0.05
+h_factor = 1.3
+
+[time]
+dt_max = 0.01
+t_end = 5.0
+
+[output]
+vtk_interval = 0.5
+vorticity_range = 4.0
+"#;

@@ -1,0 +1,752 @@
+//! Scenes: the whole description of a run as data (TOML with serde).
+//!
+//! A scene is parsed with unknown keys rejected, then validated once by [`Scene::validate`]; every
+//! error names the key at fault and says why. The built-in scenes live in [`builtin`] as
+//! commented TOML text, so `karman scene NAME` prints exactly what the solver reads.
+
+pub mod builtin;
+mod overrides;
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+pub use overrides::apply_override;
+
+/// A scene error: the dotted key at fault and what is wrong with it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    /// Dotted path of the key, e.g. `fluid.re`; empty when the error concerns the whole text.
+    pub key: String,
+    pub message: String,
+}
+
+impl SceneError {
+    pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
+        SceneError {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "scene: {}", self.message)
+        } else {
+            write!(f, "scene key `{}`: {}", self.key, self.message)
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// The complete description of a run. Lengths are in cylinder diameters, velocities in units of
+/// the free stream, density in units of ρ0 (non-dimensional, see `docs/` and design notes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Name shown in outputs and summaries.
+    pub name: String,
+    pub fluid: Fluid,
+    pub domain: Domain,
+    pub particles: ParticleSpacing,
+    /// The cylinder; absent for scenes without a body (Taylor–Green, Poiseuille).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cylinder: Option<Cylinder>,
+    /// The inflow strip; required when `domain.x_boundary = "inflow-outflow"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inflow: Option<Inflow>,
+    #[serde(default)]
+    pub initial: Initial,
+    /// Body force per unit mass (gx, gy) on every fluid particle.
+    #[serde(default)]
+    pub body_force: [f64; 2],
+    pub time: Time,
+    #[serde(default)]
+    pub solver: Solver,
+    /// Point probes; each records vorticity, u, v, p every step.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<Probe>,
+    #[serde(default)]
+    pub output: Output,
+    #[serde(default)]
+    pub analysis: Analysis,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    /// Reynolds number Re = U·L/ν with U = `reference_velocity`, L = `reference_length`.
+    pub re: f64,
+    /// Rest density ρ0.
+    #[serde(default = "one")]
+    pub density: f64,
+    /// Reference velocity U (for Re, Cd, Cl and St).
+    #[serde(default = "one")]
+    pub reference_velocity: f64,
+    /// Reference length L (for Re, Cd, Cl and St); the cylinder diameter is the usual choice.
+    #[serde(default = "one")]
+    pub reference_length: f64,
+}
+
+impl Fluid {
+    /// Kinematic viscosity ν = U L / Re.
+    pub fn kinematic_viscosity(&self) -> f64 {
+        self.reference_velocity * self.reference_length / self.re
+    }
+}
+
+/// How the x ends of the domain behave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum XBoundary {
+    /// Inflow strip at x_min, outflow strip at x_max.
+    InflowOutflow,
+    Periodic,
+}
+
+/// How the y ends of the domain behave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum YBoundary {
+    Periodic,
+    /// No-slip walls at y_min and y_max (channel).
+    Walls,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+    pub x_boundary: XBoundary,
+    pub y_boundary: YBoundary,
+}
+
+impl Domain {
+    pub fn width(&self) -> f64 {
+        self.x_max - self.x_min
+    }
+    pub fn height(&self) -> f64 {
+        self.y_max - self.y_min
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpacing {
+    /// Particle diameter (lattice spacing) d.
+    pub spacing: f64,
+    /// Smoothing length over diameter, h = h_factor · d (kernel support 2h).
+    #[serde(default = "default_h_factor")]
+    pub h_factor: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cylinder {
+    pub center: [f64; 2],
+    #[serde(default = "one")]
+    pub diameter: f64,
+    /// Rings of wall particles inside the surface (at least 3, and at least one kernel support).
+    #[serde(default = "default_wall_layers")]
+    pub wall_layers: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InflowProfile {
+    /// u(y) = u everywhere.
+    #[default]
+    Uniform,
+    /// u(y) = 1.5·u·(1 − η²), η ∈ [−1, 1] across the channel: `u` is the mean velocity.
+    Parabolic,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inflow {
+    /// Streamwise inflow velocity (mean velocity for the parabolic profile). Must be ≥ 0.
+    pub u: f64,
+    /// Cross-stream inflow velocity.
+    #[serde(default)]
+    pub v: f64,
+    #[serde(default)]
+    pub profile: InflowProfile,
+    /// The inflow rises smoothly (half cosine) from 0 to (u, v) over this time; 0 = impulsive.
+    #[serde(default)]
+    pub ramp_time: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialVelocity {
+    /// Fluid at rest.
+    #[default]
+    Rest,
+    /// The inflow velocity everywhere (at the end of its ramp).
+    Inflow,
+    /// The Taylor–Green vortex u = −cos2πx sin2πy, v = sin2πx cos2πy (domain [0,1]²).
+    TaylorGreen,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Initial {
+    #[serde(default)]
+    pub velocity: InitialVelocity,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// Largest time step; the step is the smallest of this and the stability limits.
+    pub dt_max: f64,
+    /// End of the run.
+    pub t_end: f64,
+    /// Courant number for the advective limit dt ≤ cfl·h/|u|max.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+}
+
+/// How the K corrector iterations of the density relaxation are carried out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RelaxationMethod {
+    /// BiCGSTAB on the relaxation's linear system, preconditioned by the PCISPH stiffness.
+    #[default]
+    Bicgstab,
+    /// Plain PCISPH: p += δ (ρ* − ρ_target) each iteration.
+    Pcisph,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// Corrector of the density relaxation.
+    #[serde(default)]
+    pub method: RelaxationMethod,
+    /// Density-relaxation iterations K per step (fixed K, the seed's choice: 10).
+    #[serde(default = "default_iterations")]
+    pub iterations: usize,
+    /// If set, iterate until the mean relative density residual is below this value,
+    /// at most `max_iterations` times, instead of a fixed K.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: usize,
+    /// Fraction γ of the density error at a step's start that the step removes (the rest of
+    /// the relaxation enforces a divergence-free motion); 1 = plain PCISPH.
+    #[serde(default = "default_density_relaxation")]
+    pub density_relaxation: f64,
+    /// Fraction of the previous step's pressure each step's relaxation starts from
+    /// (0 = plain PCISPH, pressure built afresh every step).
+    #[serde(default)]
+    pub pressure_memory: f64,
+    /// Particle shifting coefficient A (Lind et al. 2012); 0 switches shifting off.
+    #[serde(default = "default_shifting")]
+    pub shifting: f64,
+    /// Largest shift per step, as a fraction of h.
+    #[serde(default = "default_max_shift")]
+    pub max_shift: f64,
+    /// A step whose largest relative density error exceeds this is reported as unstable.
+    #[serde(default = "default_density_error_limit")]
+    pub density_error_limit: f64,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver {
+            method: RelaxationMethod::default(),
+            iterations: default_iterations(),
+            tolerance: None,
+            max_iterations: default_max_iterations(),
+            density_relaxation: default_density_relaxation(),
+            pressure_memory: 0.0,
+            shifting: default_shifting(),
+            max_shift: default_max_shift(),
+            density_error_limit: default_density_error_limit(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Probe {
+    pub x: f64,
+    pub y: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Simulated time between VTK frames; 0 = no VTK frames.
+    #[serde(default = "default_vtk_interval")]
+    pub vtk_interval: f64,
+    /// Times at which a vorticity picture is written (the end of the run always gets one).
+    #[serde(default)]
+    pub snapshots: Vec<f64>,
+    /// Colour scale of the vorticity pictures: ±this value.
+    #[serde(default = "default_vorticity_range")]
+    pub vorticity_range: f64,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            vtk_interval: default_vtk_interval(),
+            snapshots: Vec::new(),
+            vorticity_range: default_vorticity_range(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Analysis {
+    /// Start of the window for St, mean Cd and Cl amplitude; by default the second half of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_h_factor() -> f64 {
+    1.3
+}
+fn default_wall_layers() -> usize {
+    3
+}
+fn default_cfl() -> f64 {
+    0.25
+}
+fn default_iterations() -> usize {
+    10
+}
+fn default_max_iterations() -> usize {
+    50
+}
+fn default_density_relaxation() -> f64 {
+    0.1
+}
+fn default_shifting() -> f64 {
+    2.0
+}
+fn default_max_shift() -> f64 {
+    0.1
+}
+fn default_density_error_limit() -> f64 {
+    0.2
+}
+fn default_vtk_interval() -> f64 {
+    0.0
+}
+fn default_vorticity_range() -> f64 {
+    5.0
+}
+
+impl Scene {
+    /// Parse a scene from TOML text (unknown keys rejected) and validate it.
+    pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| toml_error(&e))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Read a scene from a `.toml` file.
+    pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError::new("", format!("cannot read {}: {e}", path.display())))?;
+        Scene::from_toml(&text)
+    }
+
+    /// A built-in scene by name, or a `.toml` file.
+    pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
+        if let Some(text) = builtin::text(name_or_path) {
+            return Scene::from_toml(text);
+        }
+        let path = Path::new(name_or_path);
+        if path.exists() {
+            return Scene::from_file(path);
+        }
+        Err(SceneError::new(
+            "",
+            format!(
+                "`{name_or_path}` is neither a built-in scene ({}) nor a file",
+                builtin::NAMES.join(", ")
+            ),
+        ))
+    }
+
+    /// The scene as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serialises")
+    }
+
+    /// Apply `key.path=value` overrides (the CLI's `--set`), validating the result once.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Scene, SceneError> {
+        let mut value = toml::Value::try_from(self).expect("a scene always serialises");
+        for text in overrides {
+            apply_override(&mut value, text)?;
+            // Read back after each override, so an unknown key is named by the override itself.
+            if let Err(e) = Scene::deserialize(value.clone()) {
+                let key = text
+                    .split_once('=')
+                    .map_or(text.as_str(), |(k, _)| k.trim());
+                return Err(SceneError::new(
+                    key,
+                    format!("--set {text}: {}", e.message()),
+                ));
+            }
+        }
+        let scene = Scene::deserialize(value).map_err(|e| SceneError::new("", e.message()))?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Kernel smoothing length of the scene's particles.
+    pub fn smoothing_length(&self) -> f64 {
+        self.particles.h_factor * self.particles.spacing
+    }
+
+    /// Check every value once; the error names the key and says why.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let err = |k: &str, m: String| Err(SceneError::new(k, m));
+        let finite = |k: &str, v: f64| -> Result<(), SceneError> {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(SceneError::new(
+                    k,
+                    format!("must be a finite number, got {v}"),
+                ))
+            }
+        };
+        let positive = |k: &str, v: f64| -> Result<(), SceneError> {
+            finite(k, v)?;
+            if v > 0.0 {
+                Ok(())
+            } else {
+                Err(SceneError::new(k, format!("must be positive, got {v}")))
+            }
+        };
+        if self.name.trim().is_empty() {
+            return err("name", "must not be empty".into());
+        }
+        positive("fluid.re", self.fluid.re)?;
+        positive("fluid.density", self.fluid.density)?;
+        positive("fluid.reference_velocity", self.fluid.reference_velocity)?;
+        positive("fluid.reference_length", self.fluid.reference_length)?;
+
+        let d = &self.domain;
+        for (k, v) in [
+            ("domain.x_min", d.x_min),
+            ("domain.x_max", d.x_max),
+            ("domain.y_min", d.y_min),
+            ("domain.y_max", d.y_max),
+        ] {
+            finite(k, v)?;
+        }
+        if d.x_max <= d.x_min {
+            return err("domain.x_max", format!("must exceed x_min = {}", d.x_min));
+        }
+        if d.y_max <= d.y_min {
+            return err("domain.y_max", format!("must exceed y_min = {}", d.y_min));
+        }
+        positive("particles.spacing", self.particles.spacing)?;
+        positive("particles.h_factor", self.particles.h_factor)?;
+        if !(1.0..=2.0).contains(&self.particles.h_factor) {
+            return err(
+                "particles.h_factor",
+                format!(
+                    "must lie in [1, 2] (1.3 is usual), got {}",
+                    self.particles.h_factor
+                ),
+            );
+        }
+        let spacing = self.particles.spacing;
+        let support = 2.0 * self.smoothing_length();
+        let min_extent = 2.0 * support;
+        if d.width() < min_extent || d.height() < min_extent {
+            return err(
+                "particles.spacing",
+                format!(
+                    "{spacing} is too coarse for a {} × {} domain: it must span at least two kernel supports (4h) in each direction",
+                    d.width(),
+                    d.height()
+                ),
+            );
+        }
+        let cells = (d.width() / spacing) * (d.height() / spacing);
+        if cells > 2.0e7 {
+            return err(
+                "particles.spacing",
+                format!("{spacing} would need {cells:.3e} particles, more than 2·10⁷"),
+            );
+        }
+
+        match (d.x_boundary, &self.inflow) {
+            (XBoundary::InflowOutflow, None) => {
+                return err(
+                    "inflow",
+                    "domain.x_boundary = \"inflow-outflow\" needs an [inflow] table".into(),
+                )
+            }
+            (XBoundary::Periodic, Some(_)) => {
+                return err(
+                    "inflow",
+                    "an [inflow] table needs domain.x_boundary = \"inflow-outflow\"".into(),
+                )
+            }
+            _ => {}
+        }
+        if let Some(inflow) = &self.inflow {
+            finite("inflow.u", inflow.u)?;
+            finite("inflow.v", inflow.v)?;
+            if inflow.u < 0.0 {
+                return err(
+                    "inflow.u",
+                    format!(
+                        "must be ≥ 0 (reversed inflow is not supported), got {}",
+                        inflow.u
+                    ),
+                );
+            }
+            finite("inflow.ramp_time", inflow.ramp_time)?;
+            if inflow.ramp_time < 0.0 {
+                return err("inflow.ramp_time", "must be ≥ 0".into());
+            }
+            if inflow.profile == InflowProfile::Parabolic && d.y_boundary != YBoundary::Walls {
+                return err(
+                    "inflow.profile",
+                    "a parabolic profile needs walls at y (domain.y_boundary = \"walls\")".into(),
+                );
+            }
+            if inflow.profile == InflowProfile::Parabolic && inflow.v != 0.0 {
+                return err("inflow.v", "must be 0 between channel walls".into());
+            }
+        }
+        if self.initial.velocity == InitialVelocity::Inflow && self.inflow.is_none() {
+            return err(
+                "initial.velocity",
+                "\"inflow\" needs an [inflow] table".into(),
+            );
+        }
+        if self.initial.velocity == InitialVelocity::TaylorGreen
+            && (d.x_boundary != XBoundary::Periodic || d.y_boundary != YBoundary::Periodic)
+        {
+            return err(
+                "initial.velocity",
+                "\"taylor-green\" needs a domain periodic in x and y".into(),
+            );
+        }
+        finite("body_force[0]", self.body_force[0])?;
+        finite("body_force[1]", self.body_force[1])?;
+
+        if let Some(c) = &self.cylinder {
+            finite("cylinder.center[0]", c.center[0])?;
+            finite("cylinder.center[1]", c.center[1])?;
+            positive("cylinder.diameter", c.diameter)?;
+            let r = 0.5 * c.diameter;
+            let margin = r + support;
+            if c.center[0] - margin < d.x_min
+                || c.center[0] + margin > d.x_max
+                || c.center[1] - margin < d.y_min
+                || c.center[1] + margin > d.y_max
+            {
+                return err(
+                    "cylinder.center",
+                    format!(
+                        "the cylinder (diameter {}) must lie inside the domain with one kernel support ({support}) to spare",
+                        c.diameter
+                    ),
+                );
+            }
+            if c.wall_layers < 3 {
+                return err(
+                    "cylinder.wall_layers",
+                    format!("must be ≥ 3, got {}", c.wall_layers),
+                );
+            }
+            if (c.wall_layers as f64) * spacing < support * 0.999 {
+                return err(
+                    "cylinder.wall_layers",
+                    format!(
+                        "{} layers of spacing {spacing} are thinner than one kernel support {support}",
+                        c.wall_layers
+                    ),
+                );
+            }
+            if c.diameter < 4.0 * spacing {
+                return err(
+                    "particles.spacing",
+                    format!(
+                        "{spacing} resolves the cylinder (diameter {}) with fewer than 4 particles",
+                        c.diameter
+                    ),
+                );
+            }
+        }
+
+        positive("time.dt_max", self.time.dt_max)?;
+        positive("time.t_end", self.time.t_end)?;
+        positive("time.cfl", self.time.cfl)?;
+        if self.time.cfl > 1.0 {
+            return err("time.cfl", format!("must be ≤ 1, got {}", self.time.cfl));
+        }
+        let s = &self.solver;
+        if s.iterations == 0 || s.iterations > 1000 {
+            return err(
+                "solver.iterations",
+                format!("must be in 1..=1000, got {}", s.iterations),
+            );
+        }
+        if let Some(tol) = s.tolerance {
+            positive("solver.tolerance", tol)?;
+            if s.max_iterations == 0 || s.max_iterations > 1000 {
+                return err(
+                    "solver.max_iterations",
+                    format!("must be in 1..=1000, got {}", s.max_iterations),
+                );
+            }
+        }
+        finite("solver.density_relaxation", s.density_relaxation)?;
+        if !(0.0..=1.0).contains(&s.density_relaxation) {
+            return err(
+                "solver.density_relaxation",
+                format!("must be in [0, 1], got {}", s.density_relaxation),
+            );
+        }
+        finite("solver.pressure_memory", s.pressure_memory)?;
+        if !(0.0..=1.0).contains(&s.pressure_memory) {
+            return err(
+                "solver.pressure_memory",
+                format!("must be in [0, 1], got {}", s.pressure_memory),
+            );
+        }
+        finite("solver.shifting", s.shifting)?;
+        if s.shifting < 0.0 {
+            return err("solver.shifting", "must be ≥ 0".into());
+        }
+        finite("solver.max_shift", s.max_shift)?;
+        if !(0.0..=0.5).contains(&s.max_shift) {
+            return err(
+                "solver.max_shift",
+                format!("must be in [0, 0.5], got {}", s.max_shift),
+            );
+        }
+        positive("solver.density_error_limit", s.density_error_limit)?;
+
+        for (i, p) in self.probes.iter().enumerate() {
+            finite(&format!("probes[{i}].x"), p.x)?;
+            finite(&format!("probes[{i}].y"), p.y)?;
+            if p.x < d.x_min || p.x > d.x_max || p.y < d.y_min || p.y > d.y_max {
+                return err(
+                    &format!("probes[{i}]"),
+                    format!("({}, {}) lies outside the domain", p.x, p.y),
+                );
+            }
+            if let Some(c) = &self.cylinder {
+                let r = ((p.x - c.center[0]).powi(2) + (p.y - c.center[1]).powi(2)).sqrt();
+                if r < 0.5 * c.diameter {
+                    return err(
+                        &format!("probes[{i}]"),
+                        format!("({}, {}) lies inside the cylinder", p.x, p.y),
+                    );
+                }
+            }
+        }
+        finite("output.vtk_interval", self.output.vtk_interval)?;
+        if self.output.vtk_interval < 0.0 {
+            return err("output.vtk_interval", "must be ≥ 0 (0 = no frames)".into());
+        }
+        for (i, &t) in self.output.snapshots.iter().enumerate() {
+            finite(&format!("output.snapshots[{i}]"), t)?;
+            if t < 0.0 {
+                return err(&format!("output.snapshots[{i}]"), "must be ≥ 0".into());
+            }
+        }
+        positive("output.vorticity_range", self.output.vorticity_range)?;
+        if let Some(start) = self.analysis.start {
+            finite("analysis.start", start)?;
+            if start < 0.0 {
+                return err("analysis.start", "must be ≥ 0".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Turn a TOML/serde error into a scene error that names the key.
+fn toml_error(e: &toml::de::Error) -> SceneError {
+    let msg = e.message().to_string();
+    // serde reports unknown keys as "unknown field `x`, expected one of ..."
+    SceneError::new("", msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_scene_parses_and_validates() {
+        for name in builtin::NAMES {
+            let scene = Scene::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&scene.name, name);
+            // Round trip through TOML keeps the scene.
+            assert_eq!(Scene::from_toml(&scene.to_toml()).unwrap(), scene);
+        }
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_and_named() {
+        let text = builtin::text("taylor-green")
+            .unwrap()
+            .replace("[fluid]", "[fluid]\nviscosity = 1");
+        let e = Scene::from_toml(&text).unwrap_err();
+        assert!(e.to_string().contains("viscosity"), "{e}");
+    }
+
+    #[test]
+    fn negative_reynolds_number_is_named() {
+        let scene = Scene::load("re100").unwrap();
+        let e = scene.with_overrides(&["fluid.re=-5".into()]).unwrap_err();
+        assert_eq!(e.key, "fluid.re");
+        assert!(e.message.contains("positive"));
+    }
+
+    #[test]
+    fn overrides_change_values_and_reject_unknown_keys() {
+        let scene = Scene::load("seed-single").unwrap();
+        let s = scene
+            .with_overrides(&["time.t_end=3".into(), "inflow.u=0.5".into()])
+            .unwrap();
+        assert_eq!(s.time.t_end, 3.0);
+        assert_eq!(s.inflow.as_ref().unwrap().u, 0.5);
+        let e = scene.with_overrides(&["no.such.key=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("no.such.key"), "{e}");
+    }
+
+    #[test]
+    fn cylinder_outside_domain_is_refused() {
+        let scene = Scene::load("seed-single").unwrap();
+        let e = scene
+            .with_overrides(&["cylinder.center=[100.0, 0.0]".into()])
+            .unwrap_err();
+        assert_eq!(e.key, "cylinder.center");
+    }
+
+    #[test]
+    fn probe_inside_cylinder_is_refused() {
+        let scene = Scene::load("seed-single").unwrap();
+        let e = scene
+            .with_overrides(&["probes=[{x=0.1, y=0.0}]".into()])
+            .unwrap_err();
+        assert_eq!(e.key, "probes[0]");
+    }
+}

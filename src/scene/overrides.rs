@@ -1,0 +1,66 @@
+//! `--set key.path=value`: change one value of a scene before it is validated.
+
+use super::SceneError;
+
+/// Set `path = value` in a scene's TOML tree. The value is read as TOML (`3`, `1.5`, `true`,
+/// `[1.0, 2.0]`, `"text"`); a bare word that is not TOML is taken as a string.
+/// Missing tables on the path are created, so that optional sections can be switched on;
+/// whether the key exists at all is checked when the tree is read back into a `Scene`.
+pub fn apply_override(root: &mut toml::Value, text: &str) -> Result<(), SceneError> {
+    let (path, raw) = text.split_once('=').ok_or_else(|| {
+        SceneError::new(text, "an override has the form key.path=value".to_string())
+    })?;
+    let path = path.trim();
+    let raw = raw.trim();
+    if path.is_empty() || path.split('.').any(|p| p.is_empty()) {
+        return Err(SceneError::new(path, "empty key in override"));
+    }
+    let value = parse_value(raw);
+    let mut node = root;
+    let mut parts = path.split('.').peekable();
+    while let Some(part) = parts.next() {
+        let table = node.as_table_mut().ok_or_else(|| {
+            SceneError::new(
+                path,
+                format!("`{part}` is below a value that is not a table"),
+            )
+        })?;
+        if parts.peek().is_none() {
+            table.insert(part.to_string(), value);
+            return Ok(());
+        }
+        node = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::map::Map::new()));
+    }
+    unreachable!("split always yields at least one part")
+}
+
+fn parse_value(raw: &str) -> toml::Value {
+    #[derive(serde::Deserialize)]
+    struct Holder {
+        v: toml::Value,
+    }
+    match toml::from_str::<Holder>(&format!("v = {raw}")) {
+        Ok(h) => h.v,
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sets_nested_values_with_toml_types() {
+        let mut v: toml::Value = toml::from_str("[a]\nb = 1").unwrap();
+        apply_override(&mut v, "a.b=2.5").unwrap();
+        apply_override(&mut v, "a.c=[1, 2]").unwrap();
+        apply_override(&mut v, "d.e=word").unwrap();
+        assert_eq!(v["a"]["b"].as_float(), Some(2.5));
+        assert_eq!(v["a"]["c"].as_array().unwrap().len(), 2);
+        assert_eq!(v["d"]["e"].as_str(), Some("word"));
+        assert!(apply_override(&mut v, "novalue").is_err());
+        assert!(apply_override(&mut v, "a.b.c=1").is_err());
+    }
+}

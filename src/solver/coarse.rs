@@ -1,0 +1,134 @@
+//! Two-level preconditioner for the pressure system: particles are aggregated into coarse
+//! cells (about eight particle spacings wide), the pressure operator is summed over the cells
+//! (Galerkin with piecewise-constant aggregation) and the small coarse system is solved
+//! directly. The point (Jacobi) part handles short pressure waves; the coarse part the long
+//! ones — the inflow-to-outflow pressure drop, the potential-flow pressure of an impulsive
+//! start, a ramp of the inflow — which a Krylov method on the point part alone needs hundreds
+//! of iterations to build.
+
+use crate::geometry::{GridBounds, PairTable, Periodicity};
+use crate::particles::{Kind, Particles};
+use nalgebra::{DMatrix, DVector};
+
+/// Coarse cells and the factorised coarse operator.
+#[derive(Debug, Clone, Default)]
+pub struct CoarseLevel {
+    nx: usize,
+    ny: usize,
+    x0: f64,
+    y0: f64,
+    w: f64,
+    h: f64,
+    /// Coarse cell of each particle (usize::MAX for non-fluid).
+    cell_of: Vec<usize>,
+    lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    /// Steps since the operator was last factorised.
+    age: usize,
+}
+
+/// Refactorise the coarse operator this often (steps): the particles move little in between.
+const REFACTOR_INTERVAL: usize = 10;
+
+impl CoarseLevel {
+    /// Aggregate the fluid particles into cells of about `size`.
+    pub fn aggregate(&mut self, ps: &Particles, bounds: GridBounds, per: Periodicity, size: f64) {
+        let (lx, ly) = (bounds.x_max - bounds.x_min, bounds.y_max - bounds.y_min);
+        let nx = ((lx / size).round() as usize).clamp(1, 64);
+        let ny = ((ly / size).round() as usize).clamp(1, 64);
+        if nx != self.nx || ny != self.ny {
+            self.lu = None;
+        }
+        self.nx = nx;
+        self.ny = ny;
+        self.x0 = bounds.x_min;
+        self.y0 = bounds.y_min;
+        self.w = lx / nx as f64;
+        self.h = ly / ny as f64;
+        self.cell_of.clear();
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Fluid {
+                self.cell_of.push(usize::MAX);
+                continue;
+            }
+            let (x, y) = per.wrap(ps.x[i], ps.y[i]);
+            let cx = (((x - self.x0) / self.w).floor().max(0.0) as usize).min(nx - 1);
+            let cy = (((y - self.y0) / self.h).floor().max(0.0) as usize).min(ny - 1);
+            self.cell_of.push(cy * nx + cx);
+        }
+    }
+
+    /// Build and factorise the coarse operator from the pair couplings k_ij of the fine one
+    /// (F_i = Σ_j k_ij (p_i − p_j)); `closed` adds a slight diagonal shift for the constant mode.
+    /// Reuses the last factorisation for a few steps.
+    pub fn factorise(
+        &mut self,
+        ps: &Particles,
+        pairs: &PairTable,
+        coupling: impl Fn(usize, &crate::geometry::Pair) -> f64,
+        closed: bool,
+    ) {
+        if self.lu.is_some() && self.age < REFACTOR_INTERVAL {
+            self.age += 1;
+            return;
+        }
+        let nc = self.nx * self.ny;
+        let mut a = DMatrix::<f64>::zeros(nc, nc);
+        for i in 0..ps.len() {
+            let ci = self.cell_of[i];
+            if ci == usize::MAX {
+                continue;
+            }
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                if j == i {
+                    continue;
+                }
+                let k = coupling(i, q);
+                match ps.kind[j] {
+                    Kind::Fluid => {
+                        let cj = self.cell_of[j];
+                        a[(ci, ci)] += k;
+                        a[(ci, cj)] -= k;
+                    }
+                    // Dirichlet (p = 0) neighbours add to the diagonal only.
+                    Kind::Outlet => a[(ci, ci)] += k,
+                    // Neumann neighbours follow the fluid: no coupling to first order.
+                    Kind::Wall | Kind::Inlet => {}
+                }
+            }
+        }
+        let scale = (0..nc)
+            .map(|c| a[(c, c)].abs())
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        for c in 0..nc {
+            if a[(c, c)] == 0.0 {
+                // A cell without fluid: keep the system regular.
+                a[(c, c)] = scale;
+            } else if closed {
+                a[(c, c)] *= 1.0 + 1e-6;
+            }
+        }
+        self.lu = Some(a.lu());
+        self.age = 0;
+    }
+
+    /// Coarse correction P A_c⁻¹ Pᵀ r, added to `out`.
+    pub fn add_correction(&self, r: &[f64], out: &mut [f64]) {
+        let Some(lu) = &self.lu else { return };
+        let nc = self.nx * self.ny;
+        let mut rc = DVector::<f64>::zeros(nc);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            if c != usize::MAX {
+                rc[c] += r[i];
+            }
+        }
+        if let Some(xc) = lu.solve(&rc) {
+            for (i, &c) in self.cell_of.iter().enumerate() {
+                if c != usize::MAX && xc[c].is_finite() {
+                    out[i] += xc[c];
+                }
+            }
+        }
+    }
+}

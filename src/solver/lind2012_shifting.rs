@@ -1,0 +1,165 @@
+//! Particle shifting after Lind, Xu, Stansby & Rogers 2012, and the velocity gradient.
+//!
+//! δr_i = −D_i ∇C_i, ∇C_i = Σ_j (m_j/ρ_j) ∇_i W_ij, D_i = A h_i max(|v_i|, U) Δt, with |δr_i| capped at
+//! `max_shift`·h_i; the velocity is carried to the shifted position, v_i += (δr_i · ∇) v_i.
+//! Shifting is what keeps an ISPH wake free of voids and clumps. The same loop gives the
+//! vorticity ω_i = ∂v/∂x − ∂u/∂y from ∇v_i = Σ_j V_j (v_j − v_i) ⊗ ∇_i W_ij.
+
+use crate::kernel::{pair_h, WendlandC2};
+use crate::particles::{Kind, Particles};
+use rayon::prelude::*;
+
+use super::Workspace;
+
+/// Shift coefficients of one step.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Shifting {
+    /// A (0 = no shifting, vorticity only).
+    pub coefficient: f64,
+    /// Cap on |δr| as a fraction of h.
+    pub max_shift: f64,
+    pub dt: f64,
+    pub rho0: f64,
+    /// Lower bound of the speed in D = A h |v| Δt.
+    pub reference_speed: f64,
+}
+
+/// Compute vorticity for every particle and, if the coefficient is positive, the shift of
+/// every fluid particle (into `ws.shift`, applied by the caller with the velocity correction).
+pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shifting) {
+    let Workspace {
+        neighbours,
+        interaction_velocity: uv,
+        shift,
+        vorticity,
+        ..
+    } = ws;
+    let per = neighbours.periodicity();
+    let n = ps.len();
+    shift.resize(n, [0.0; 4]);
+    vorticity.resize(n, 0.0);
+    let volume = |j: usize| {
+        let rho = if ps.kind[j] == Kind::Fluid {
+            ps.rho[j]
+        } else {
+            s.rho0
+        };
+        ps.mass[j] / rho
+    };
+    shift
+        .par_iter_mut()
+        .zip(vorticity.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (sh, om))| {
+            *sh = [0.0; 4];
+            if ps.kind[i] == Kind::Wall {
+                *om = 0.0;
+                return;
+            }
+            let (xi, yi, hi) = (ps.x[i], ps.y[i], ps.h[i]);
+            let (ui, vi) = (uv[i][0], uv[i][1]);
+            let (mut cx, mut cy) = (0.0, 0.0);
+            // ∇u = (dudx, dudy), ∇v = (dvdx, dvdy)
+            let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
+            for &j in neighbours.of(i) {
+                let j = j as usize;
+                if j == i {
+                    continue;
+                }
+                let (dx, dy) = per.delta(xi, yi, ps.x[j], ps.y[j]);
+                let hij = pair_h(hi, ps.h[j]);
+                let r2 = dx * dx + dy * dy;
+                if r2 >= 4.0 * hij * hij {
+                    continue;
+                }
+                let g = WendlandC2::grad_over_r(r2.sqrt(), hij) * volume(j);
+                let (gx, gy) = (g * dx, g * dy);
+                cx += gx;
+                cy += gy;
+                let (du, dv) = (uv[j][0] - ui, uv[j][1] - vi);
+                dudx += du * gx;
+                dudy += du * gy;
+                dvdx += dv * gx;
+                dvdy += dv * gy;
+            }
+            *om = dvdx - dudy;
+            if ps.kind[i] != Kind::Fluid || s.coefficient <= 0.0 {
+                return;
+            }
+            // The local speed, but at least the reference speed: Lind's D ∝ |v| vanishes at
+            // stagnation points, exactly where particles cluster (Taylor–Green, the cylinder's
+            // front and rear).
+            let speed = (ui * ui + vi * vi).sqrt().max(s.reference_speed);
+            let diffusion = s.coefficient * hi * speed * s.dt;
+            let (mut sx, mut sy) = (-diffusion * cx, -diffusion * cy);
+            let len = (sx * sx + sy * sy).sqrt();
+            let cap = s.max_shift * hi;
+            if len > cap {
+                sx *= cap / len;
+                sy *= cap / len;
+            }
+            // Shift and the velocity carried to the shifted position.
+            *sh = [sx, sy, sx * dudx + sy * dudy, sx * dvdx + sy * dvdy];
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{build_initial_particles, NeighbourList};
+    use crate::scene::Scene;
+
+    /// Solid-body rotation v = Ω × r on a lattice has vorticity 2Ω (within 4 %) away from the seam,
+    /// and an unperturbed lattice is not shifted.
+    #[test]
+    fn vorticity_of_solid_rotation_and_no_shift_on_a_lattice() {
+        let scene = Scene::load("taylor-green").unwrap();
+        let (mut ps, layout) = build_initial_particles(&scene);
+        let omega = 0.7;
+        for i in 0..ps.len() {
+            ps.vx[i] = -omega * (ps.y[i] - 0.5);
+            ps.vy[i] = omega * (ps.x[i] - 0.5);
+        }
+        let mut ws = Workspace::default();
+        let h = scene.smoothing_length();
+        let mut nl = NeighbourList::default();
+        nl.build(
+            &ps.x,
+            &ps.y,
+            &ps.h,
+            h,
+            0.1 * h,
+            layout.bounds,
+            layout.periodicity,
+        );
+        ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
+        ws.neighbours = nl;
+        crate::boundary::adami2012_walls::interaction_velocities(
+            &ps,
+            &ws.pairs,
+            &mut ws.interaction_velocity,
+        );
+        let s = Shifting {
+            coefficient: 2.0,
+            max_shift: 0.1,
+            dt: 0.01,
+            rho0: 1.0,
+            reference_speed: 1.0,
+        };
+        vorticity_and_shift(&mut ws, &ps, s);
+        for i in 0..ps.len() {
+            let (x, y) = (ps.x[i], ps.y[i]);
+            // Away from the periodic seam, where the rotation field jumps.
+            if (x - 0.5).abs() < 0.3 && (y - 0.5).abs() < 0.3 {
+                // The uncorrected SPH gradient on this lattice reads 2.6 % low.
+                assert!(
+                    (ws.vorticity[i] / (2.0 * omega) - 1.0).abs() < 0.04,
+                    "{}",
+                    ws.vorticity[i]
+                );
+                let [sx, sy, ..] = ws.shift[i];
+                assert!(sx.abs() < 1e-9 && sy.abs() < 1e-9);
+            }
+        }
+    }
+}

@@ -1,0 +1,673 @@
+//! The simulation: state, the step, and the co-simulation controls (inflow, frame acceleration).
+
+mod coarse;
+mod lind2012_shifting;
+mod morris1997_viscosity;
+pub mod pcisph;
+mod time_step;
+
+use crate::boundary::adami2012_walls::interaction_velocities;
+use crate::boundary::open_strips::{OpenStrips, StripExchange};
+use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
+use crate::geometry::{build_initial_particles, Layout, NeighbourList, PairTable, Periodicity};
+use crate::particles::{Kind, Particles};
+use crate::scene::{InitialVelocity, Scene, SceneError, XBoundary};
+use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
+
+pub use pcisph::Relaxation;
+
+/// Why a simulation could not be made or advanced.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+    /// The step went unstable; the state is left at the start of that step.
+    #[error("unstable at t = {time:.6}: {cause}")]
+    Unstable { time: f64, cause: String },
+}
+
+/// Constants derived once from the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Parameters {
+    /// Physical density ρ0 (for coefficients).
+    pub rho0: f64,
+    /// Rest density the solver holds the summation density to: ρ0 times the kernel sum of a
+    /// perfect lattice (≈ 1.0105 for Wendland C2 with h = 1.3 d). Without it the lattice itself
+    /// would read as 1 % compressed and build up a spurious pressure.
+    pub rho_rest: f64,
+    /// Kinematic viscosity ν.
+    pub nu: f64,
+    /// Scene body force (gx, gy).
+    pub body_force: [f64; 2],
+    /// Reference velocity, length (diameter) for coefficients and St.
+    pub u_ref: f64,
+    pub l_ref: f64,
+    pub h_min: f64,
+    pub h_max: f64,
+}
+
+impl Parameters {
+    /// Body acceleration of the fluid in the cylinder's frame: f = g − a_frame.
+    pub fn body_acceleration(&self, frame: [f64; 2]) -> [f64; 2] {
+        [self.body_force[0] - frame[0], self.body_force[1] - frame[1]]
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepReport {
+    pub dt: f64,
+    pub relaxation: Relaxation,
+    pub force: Force,
+    pub exchange: StripExchange,
+}
+
+/// Wall time spent in each stage of the step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub neighbours: Duration,
+    pub walls: Duration,
+    pub viscosity: Duration,
+    pub relaxation: Duration,
+    pub shifting: Duration,
+    pub open_boundaries: Duration,
+    pub diagnostics: Duration,
+}
+
+/// Running totals over the run (mass bookkeeping, iteration counts).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunTotals {
+    pub steps: u64,
+    pub mass_initial: f64,
+    pub mass_in: f64,
+    pub mass_out: f64,
+    pub particles_entered: u64,
+    pub particles_left: u64,
+    pub backflow_removed: u64,
+    pub iterations: u64,
+    pub max_density_error: f64,
+    pub fluid_particle_steps: u64,
+}
+
+/// Scratch memory of the step: owned by the simulation, never part of its state.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Workspace {
+    pub neighbours: NeighbourList,
+    /// Interacting pairs at the step's start.
+    pub pairs: PairTable,
+    /// Summation density at the step's start.
+    pub rho_start: Vec<f64>,
+    /// Coarse level of the pressure preconditioner.
+    pub coarse: coarse::CoarseLevel,
+    /// Predicted positions and velocities of the density relaxation.
+    pub xs: Vec<f64>,
+    pub ys: Vec<f64>,
+    pub vxs: Vec<f64>,
+    pub vys: Vec<f64>,
+    pub rho_star: Vec<f64>,
+    pub rho_target: Vec<f64>,
+    pub residual: Vec<f64>,
+    pub p: Vec<f64>,
+    pub p_boundary: Vec<f64>,
+    /// Non-pressure and pressure accelerations.
+    pub anp: Vec<[f64; 2]>,
+    pub ap: Vec<[f64; 2]>,
+    /// Parts of the viscous and pressure accelerations due to wall particles (force on the body).
+    pub av_wall: Vec<[f64; 2]>,
+    pub ap_wall: Vec<[f64; 2]>,
+    /// Velocity each particle presents to its neighbours (walls: Adami's no-slip velocity).
+    pub interaction_velocity: Vec<[f64; 2]>,
+    /// Shift (dx, dy) and velocity correction (du, dv) of each particle.
+    pub shift: Vec<[f64; 4]>,
+    pub vorticity: Vec<f64>,
+}
+
+/// The part of a simulation that evolves: enough to continue a run bitwise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    pub particles: Particles,
+    pub time: f64,
+    pub inflow: [f64; 2],
+    pub frame_acceleration: [f64; 2],
+    pub totals: RunTotals,
+    pub last_force: Force,
+    pub last_max_acceleration: f64,
+}
+
+/// A 2D incompressible SPH simulation of one scene.
+pub struct Simulation {
+    scene: Scene,
+    params: Parameters,
+    layout: Layout,
+    periodicity: Periodicity,
+    prototype_sum: f64,
+    open: Option<OpenStrips>,
+    particles: Particles,
+    time: f64,
+    /// Target inflow (u, v), before the scene's start-up ramp.
+    inflow: [f64; 2],
+    /// Acceleration of the cylinder's frame; the fluid feels −a.
+    frame_acceleration: [f64; 2],
+    totals: RunTotals,
+    last_force: Force,
+    last_max_acceleration: f64,
+    stage_times: StageTimes,
+    workspace: Workspace,
+}
+
+/// Reorder particles by cell this often (steps), for memory locality.
+const SORT_INTERVAL: u64 = 25;
+
+impl Simulation {
+    /// Build the particles and the stages the scene needs (validated first).
+    pub fn new(scene: &Scene) -> Result<Simulation, SimError> {
+        scene.validate()?;
+        let (mut particles, layout) = build_initial_particles(scene);
+        let h = scene.smoothing_length();
+        let params = Parameters {
+            rho0: scene.fluid.density,
+            rho_rest: scene.fluid.density
+                * pcisph::lattice_density_factor(scene.particles.h_factor),
+            nu: scene.fluid.kinematic_viscosity(),
+            body_force: scene.body_force,
+            u_ref: scene.fluid.reference_velocity,
+            l_ref: scene.fluid.reference_length,
+            h_min: h,
+            h_max: h,
+        };
+        let inflow = scene.inflow.as_ref().map_or([0.0; 2], |f| [f.u, f.v]);
+        let open = (scene.domain.x_boundary == XBoundary::InflowOutflow).then(|| {
+            OpenStrips::new(
+                scene.domain.x_min,
+                scene.domain.x_max,
+                layout.strip_depth,
+                scene.domain.y_min,
+                scene.domain.y_max,
+                scene.inflow.as_ref().map(|f| f.profile).unwrap_or_default(),
+            )
+        });
+        let dom = &scene.domain;
+        particles.rho.iter_mut().for_each(|r| *r = params.rho_rest);
+        for i in 0..particles.len() {
+            if particles.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let (x, y) = (particles.x[i], particles.y[i]);
+            let [u, v] = match scene.initial.velocity {
+                InitialVelocity::Rest => [0.0, 0.0],
+                InitialVelocity::Inflow => {
+                    open.as_ref().map_or(inflow, |o| o.velocity_at(y, inflow))
+                }
+                InitialVelocity::TaylorGreen => {
+                    let tau = 2.0 * std::f64::consts::PI;
+                    let (sx, sy) = (
+                        (x - dom.x_min) / dom.width(),
+                        (y - dom.y_min) / dom.height(),
+                    );
+                    let u0 = scene.fluid.reference_velocity;
+                    [
+                        -u0 * (tau * sx).cos() * (tau * sy).sin(),
+                        u0 * (tau * sx).sin() * (tau * sy).cos(),
+                    ]
+                }
+            };
+            particles.vx[i] = u;
+            particles.vy[i] = v;
+        }
+        let mut sim = Simulation {
+            params,
+            periodicity: layout.periodicity,
+            prototype_sum: pcisph::prototype_gradient_sum(scene.particles.h_factor),
+            layout,
+            open,
+            time: 0.0,
+            inflow,
+            frame_acceleration: [0.0; 2],
+            totals: RunTotals {
+                mass_initial: particles.mass_of(Kind::Fluid),
+                ..Default::default()
+            },
+            particles,
+            last_force: Force::default(),
+            last_max_acceleration: 0.0,
+            stage_times: StageTimes::default(),
+            workspace: Workspace::default(),
+            scene: scene.clone(),
+        };
+        let ramped = sim.ramped_inflow();
+        if let Some(open) = &sim.open {
+            open.impose_inflow(&mut sim.particles, ramped);
+        }
+        Ok(sim)
+    }
+
+    /// Advance one step of the stable size (capped by the scene's Δt): the seed's §2.1.
+    pub fn step(&mut self) -> Result<StepReport, SimError> {
+        let dt = self.stable_time_step();
+        self.step_with(dt)
+    }
+
+    /// Advance one step of size `dt` (must not exceed the stable step).
+    fn step_with(&mut self, dt: f64) -> Result<StepReport, SimError> {
+        let t0 = Instant::now();
+        self.find_neighbours(dt);
+        self.prescribe_strip_velocities();
+        let t1 = Instant::now();
+        self.extrapolate_wall_velocity();
+        let t2 = Instant::now();
+        self.viscous_and_body_forces();
+        let t3 = Instant::now();
+        let relaxation = self.relax_density(dt);
+        self.check_stability(&relaxation)?;
+        let force = self.commit_relaxed_state(dt);
+        let t4 = Instant::now();
+        self.shift_particles(dt);
+        let t5 = Instant::now();
+        let exchange = self.exchange_open_boundaries();
+        let t6 = Instant::now();
+        self.time += dt;
+        self.record_totals(&relaxation, &exchange);
+        let st = &mut self.stage_times;
+        st.neighbours += t1 - t0;
+        st.walls += t2 - t1;
+        st.viscosity += t3 - t2;
+        st.relaxation += t4 - t3;
+        st.shifting += t5 - t4;
+        st.open_boundaries += t6 - t5;
+        Ok(StepReport {
+            dt,
+            relaxation,
+            force,
+            exchange,
+        })
+    }
+
+    /// Advance exactly `duration` in steps no larger than the stable step; the end time is
+    /// `start + duration` exactly (no drift from summing step sizes). On an unstable step the
+    /// error is returned and the state is that at the start of the failed step.
+    pub fn advance(&mut self, duration: f64) -> Result<Vec<StepReport>, SimError> {
+        if !duration.is_finite() || duration < 0.0 {
+            return Err(SimError::InvalidArgument(format!(
+                "duration must be finite and ≥ 0, got {duration}"
+            )));
+        }
+        let target = self.time + duration;
+        let mut reports = Vec::new();
+        loop {
+            let remaining = target - self.time;
+            if remaining <= 1e-12 * target.abs().max(1.0) {
+                break;
+            }
+            let stable = self.stable_time_step();
+            // Split the remainder evenly rather than leaving a sliver of a last step.
+            let steps = (remaining / stable).ceil().max(1.0);
+            let dt = remaining / steps;
+            reports.push(self.step_with(dt)?);
+        }
+        self.time = target;
+        Ok(reports)
+    }
+
+    /// Inflow strip: the prescribed inflow; outflow strip: extrapolated from the fluid.
+    fn prescribe_strip_velocities(&mut self) {
+        let inflow = self.ramped_inflow();
+        if let Some(open) = &self.open {
+            open.impose_inflow(&mut self.particles, inflow);
+            open.extrapolate_outflow(
+                &mut self.particles,
+                &self.workspace.pairs,
+                0.1 * self.params.u_ref,
+            );
+        }
+    }
+
+    /// Cell lists at the step's start with a skin covering this step's motion and shift.
+    fn find_neighbours(&mut self, dt: f64) {
+        if self.totals.steps % SORT_INTERVAL == 0 && self.totals.steps > 0 {
+            let order = self.workspace.neighbours.cell_order().to_vec();
+            if order.len() == self.particles.len() {
+                self.particles.permute(&order);
+            }
+        }
+        let vmax = self.max_speed();
+        let shift = self.scene.solver.max_shift * self.params.h_max;
+        let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
+        let ps = &self.particles;
+        self.workspace.neighbours.build(
+            &ps.x,
+            &ps.y,
+            &ps.h,
+            self.params.h_max,
+            skin,
+            self.layout.bounds,
+            self.periodicity,
+        );
+        let ws = &mut self.workspace;
+        ws.pairs.build(&ws.neighbours, &ps.x, &ps.y, &ps.h);
+    }
+
+    /// Adami: the no-slip velocity each wall particle shows the fluid.
+    fn extrapolate_wall_velocity(&mut self) {
+        interaction_velocities(
+            &self.particles,
+            &self.workspace.pairs,
+            &mut self.workspace.interaction_velocity,
+        );
+    }
+
+    /// Morris viscosity plus body force and frame acceleration, at the step's start.
+    fn viscous_and_body_forces(&mut self) {
+        let body = self.params.body_acceleration(self.frame_acceleration);
+        morris1997_viscosity::non_pressure_acceleration(
+            &mut self.workspace,
+            &self.particles,
+            self.params.nu,
+            self.params.rho_rest,
+            body,
+        );
+    }
+
+    /// Refuse a step whose relaxation left NaN, a density error beyond the scene's bound,
+    /// or speeds far beyond the flow's scale; the particles are still those of the step's start.
+    fn check_stability(&self, r: &Relaxation) -> Result<(), SimError> {
+        let unstable = |cause: String| {
+            Err(SimError::Unstable {
+                time: self.time,
+                cause,
+            })
+        };
+        if !r.max_error.is_finite() {
+            return unstable("density became NaN or infinite".into());
+        }
+        if r.max_error > self.scene.solver.density_error_limit {
+            return unstable(format!(
+                "density error {:.3} exceeds solver.density_error_limit = {}",
+                r.max_error, self.scene.solver.density_error_limit
+            ));
+        }
+        let ws = &self.workspace;
+        let limit = 50.0 * self.params.u_ref.max(self.inflow[0].hypot(self.inflow[1]));
+        let ps = &self.particles;
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let (u, v) = (ws.vxs[i], ws.vys[i]);
+            let speed = u.hypot(v);
+            if !speed.is_finite() || !ws.xs[i].is_finite() || !ws.ys[i].is_finite() {
+                return unstable(format!(
+                    "fluid particle at ({:.3}, {:.3}) got a non-finite velocity or position",
+                    ps.x[i], ps.y[i]
+                ));
+            }
+            if speed > limit {
+                return unstable(format!(
+                    "fluid particle at ({:.3}, {:.3}) reached speed {speed:.3e}, beyond 50 × the reference speed",
+                    ps.x[i], ps.y[i]
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Write the relaxed end-of-step state into the particles; returns the force on the cylinder.
+    fn commit_relaxed_state(&mut self, dt: f64) -> Force {
+        let ws = &self.workspace;
+        let ps = &mut self.particles;
+        let mut max_accel = 0.0f64;
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                let (ax, ay) = ((ws.vxs[i] - ps.vx[i]) / dt, (ws.vys[i] - ps.vy[i]) / dt);
+                max_accel = max_accel.max(ax.hypot(ay));
+                ps.vx[i] = ws.vxs[i];
+                ps.vy[i] = ws.vys[i];
+                ps.rho[i] = ws.rho_star[i];
+                ps.apx[i] = ws.ap[i][0];
+                ps.apy[i] = ws.ap[i][1];
+            }
+            if ps.kind[i] != Kind::Wall {
+                ps.x[i] = ws.xs[i];
+                ps.y[i] = ws.ys[i];
+            }
+            ps.p[i] = ws.p[i];
+        }
+        self.last_max_acceleration = max_accel;
+        let force = match &self.scene.cylinder {
+            Some(c) => cylinder_force(
+                ps,
+                c,
+                self.scene.particles.spacing,
+                &ws.av_wall,
+                self.params.rho0,
+                self.params.u_ref,
+            ),
+            None => Force::default(),
+        };
+        self.last_force = force;
+        force
+    }
+
+    /// Vorticity for every particle, then the shifting of the fluid (Lind et al. 2012).
+    fn shift_particles(&mut self, dt: f64) {
+        // The gradients use the end-of-step velocities.
+        for i in 0..self.particles.len() {
+            if self.particles.kind[i] != Kind::Wall {
+                self.workspace.interaction_velocity[i] =
+                    [self.particles.vx[i], self.particles.vy[i]];
+            }
+        }
+        let s = lind2012_shifting::Shifting {
+            coefficient: self.scene.solver.shifting,
+            max_shift: self.scene.solver.max_shift,
+            dt,
+            rho0: self.params.rho_rest,
+            reference_speed: self.params.u_ref,
+        };
+        lind2012_shifting::vorticity_and_shift(&mut self.workspace, &self.particles, s);
+        let ps = &mut self.particles;
+        let ws = &self.workspace;
+        for i in 0..ps.len() {
+            ps.vorticity[i] = ws.vorticity[i];
+            if ps.kind[i] == Kind::Fluid && s.coefficient > 0.0 {
+                let [sx, sy, du, dv] = ws.shift[i];
+                let (x, y) = self.periodicity.wrap(ps.x[i] + sx, ps.y[i] + sy);
+                ps.x[i] = x;
+                ps.y[i] = y;
+                ps.vx[i] += du;
+                ps.vy[i] += dv;
+            }
+        }
+    }
+
+    fn exchange_open_boundaries(&mut self) -> StripExchange {
+        match &mut self.open {
+            Some(open) => open.exchange(&mut self.particles, self.params.rho_rest),
+            None => StripExchange::default(),
+        }
+    }
+
+    fn record_totals(&mut self, r: &Relaxation, ex: &StripExchange) {
+        let t = &mut self.totals;
+        t.steps += 1;
+        t.iterations += r.iterations as u64;
+        t.max_density_error = t.max_density_error.max(r.max_error);
+        t.mass_in += ex.mass_in;
+        t.mass_out += ex.mass_out;
+        t.particles_entered += ex.entered as u64;
+        t.particles_left += ex.left as u64;
+        t.backflow_removed += ex.backflow_removed as u64;
+        t.fluid_particle_steps += self.particles.count(Kind::Fluid) as u64;
+    }
+
+    // ---- co-simulation controls -------------------------------------------------------------
+
+    /// Set the inflow velocity (u, v) from now on (the scene's start-up ramp still applies
+    /// until its end). u must be ≥ 0: the inflow strip cannot reverse.
+    pub fn set_inflow(&mut self, u: f64, v: f64) -> Result<(), SimError> {
+        if !u.is_finite() || !v.is_finite() {
+            return Err(SimError::InvalidArgument(format!(
+                "inflow ({u}, {v}) is not finite"
+            )));
+        }
+        if self.open.is_none() {
+            return Err(SimError::InvalidArgument(
+                "this scene has no inflow (domain.x_boundary is periodic)".into(),
+            ));
+        }
+        if u < 0.0 {
+            return Err(SimError::InvalidArgument(format!(
+                "inflow u = {u} < 0: reversed inflow is not supported"
+            )));
+        }
+        let limit = 100.0 * self.params.u_ref;
+        if u.hypot(v) > limit {
+            return Err(SimError::InvalidArgument(format!(
+                "inflow speed {} exceeds 100 × the reference velocity",
+                u.hypot(v)
+            )));
+        }
+        self.inflow = [u, v];
+        Ok(())
+    }
+
+    /// Set the acceleration (ax, ay) of the cylinder's frame: every fluid particle feels −(ax, ay).
+    /// With `set_inflow(U − V_c)` this moves the cylinder with velocity V_c(t).
+    pub fn set_frame_acceleration(&mut self, ax: f64, ay: f64) -> Result<(), SimError> {
+        if !ax.is_finite() || !ay.is_finite() {
+            return Err(SimError::InvalidArgument(format!(
+                "frame acceleration ({ax}, {ay}) is not finite"
+            )));
+        }
+        self.frame_acceleration = [ax, ay];
+        Ok(())
+    }
+
+    /// The inflow at the current time, after the start-up ramp.
+    pub fn ramped_inflow(&self) -> [f64; 2] {
+        let ramp = self.scene.inflow.as_ref().map_or(0.0, |f| f.ramp_time);
+        let factor = if ramp > 0.0 && self.time < ramp {
+            0.5 * (1.0 - (std::f64::consts::PI * self.time / ramp).cos())
+        } else {
+            1.0
+        };
+        [self.inflow[0] * factor, self.inflow[1] * factor]
+    }
+
+    // ---- state --------------------------------------------------------------------------------
+
+    /// A copy of the evolving state.
+    pub fn save_state(&self) -> State {
+        State {
+            particles: self.particles.clone(),
+            time: self.time,
+            inflow: self.inflow,
+            frame_acceleration: self.frame_acceleration,
+            totals: self.totals,
+            last_force: self.last_force,
+            last_max_acceleration: self.last_max_acceleration,
+        }
+    }
+
+    /// Continue from a saved state (of a simulation of the same scene).
+    pub fn restore_state(&mut self, state: &State) {
+        self.particles = state.particles.clone();
+        self.time = state.time;
+        self.inflow = state.inflow;
+        self.frame_acceleration = state.frame_acceleration;
+        self.totals = state.totals;
+        self.last_force = state.last_force;
+        self.last_max_acceleration = state.last_max_acceleration;
+        // Lists are rebuilt at every step start; the sort order comes from them.
+        self.workspace.neighbours = NeighbourList::default();
+    }
+
+    // ---- read-outs ----------------------------------------------------------------------------
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    pub fn parameters(&self) -> &Parameters {
+        &self.params
+    }
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+    /// Mutable particles, to set up initial fields in tests and studies. Changing the number of
+    /// particles or their kinds breaks the bookkeeping; change values only.
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        &mut self.particles
+    }
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    pub fn inflow(&self) -> [f64; 2] {
+        self.inflow
+    }
+    pub fn frame_acceleration(&self) -> [f64; 2] {
+        self.frame_acceleration
+    }
+    /// Force on the cylinder at the end of the last step (zero without a cylinder).
+    pub fn force(&self) -> Force {
+        self.last_force
+    }
+    pub fn totals(&self) -> &RunTotals {
+        &self.totals
+    }
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.stage_times
+    }
+    pub fn fluid_count(&self) -> usize {
+        self.particles.count(Kind::Fluid)
+    }
+    /// Current fluid mass.
+    pub fn fluid_mass(&self) -> f64 {
+        self.particles.mass_of(Kind::Fluid)
+    }
+    /// Neighbour pairs of the last step (self pairs included).
+    pub fn neighbour_pairs(&self) -> usize {
+        self.workspace.neighbours.pair_count()
+    }
+
+    /// Vorticity, velocity and pressure at a point by Shepard interpolation over the fluid.
+    pub fn probe(&self, x: f64, y: f64) -> ProbeValues {
+        probe_values(
+            &self.particles,
+            self.periodicity,
+            self.params.h_max,
+            x,
+            y,
+            None,
+        )
+    }
+
+    /// Values at the scene's probes.
+    pub fn probes(&self) -> Vec<ProbeValues> {
+        self.scene
+            .probes
+            .iter()
+            .map(|p| self.probe(p.x, p.y))
+            .collect()
+    }
+
+    pub(crate) fn periodicity(&self) -> Periodicity {
+        self.periodicity
+    }
+
+    pub(crate) fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    fn max_speed(&self) -> f64 {
+        let ps = &self.particles;
+        let mut vmax = 0.0f64;
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Wall {
+                vmax = vmax.max(ps.vx[i].hypot(ps.vy[i]));
+            }
+        }
+        vmax
+    }
+}

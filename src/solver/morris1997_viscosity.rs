@@ -1,0 +1,69 @@
+//! Laminar viscosity after Morris, Fox & Zhu 1997:
+//! a_v,i = Σ_j m_j (μ_i + μ_j) (r_ij · ∇_i W_ij) / (ρ_i ρ_j (|r_ij|² + 0.01 h_ij²)) v_ij, μ = ρ ν.
+//! Walls enter with their no-slip velocity (Adami), so the sum gives the wall shear stress;
+//! that part is kept for the viscous force on the body.
+
+use crate::particles::Kind;
+use rayon::prelude::*;
+
+use super::Workspace;
+
+/// Non-pressure acceleration a_np = a_v + f (body force in the cylinder's frame) at the step's
+/// start positions, and the viscous acceleration due to wall particles alone.
+pub(super) fn non_pressure_acceleration(
+    ws: &mut Workspace,
+    ps: &crate::particles::Particles,
+    nu: f64,
+    rho0: f64,
+    body: [f64; 2],
+) {
+    let Workspace {
+        pairs,
+        interaction_velocity: uv,
+        anp,
+        av_wall,
+        ..
+    } = ws;
+    let n = ps.len();
+    anp.resize(n, [0.0; 2]);
+    av_wall.resize(n, [0.0; 2]);
+    let rho = |j: usize| {
+        if ps.kind[j] == Kind::Fluid {
+            ps.rho[j]
+        } else {
+            rho0
+        }
+    };
+    anp.par_iter_mut()
+        .zip(av_wall.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (a, aw))| {
+            if ps.kind[i] != Kind::Fluid {
+                *a = [0.0; 2];
+                *aw = [0.0; 2];
+                return;
+            }
+            let hi = ps.h[i];
+            let rho_i = rho(i);
+            let (mut ax, mut ay, mut wx, mut wy) = (0.0, 0.0, 0.0, 0.0);
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                let r2 = q.dx * q.dx + q.dy * q.dy;
+                let hij = 0.5 * (hi + ps.h[j]);
+                let g = q.g;
+                let rho_j = rho(j);
+                // (μ_i + μ_j) = ν (ρ_i + ρ_j); r·∇W = g r².
+                let c = ps.mass[j] * nu * (rho_i + rho_j) * g * r2
+                    / (rho_i * rho_j * (r2 + 0.01 * hij * hij));
+                let (du, dv) = (uv[i][0] - uv[j][0], uv[i][1] - uv[j][1]);
+                ax += c * du;
+                ay += c * dv;
+                if ps.kind[j] == Kind::Wall {
+                    wx += c * du;
+                    wy += c * dv;
+                }
+            }
+            *a = [ax + body[0], ay + body[1]];
+            *aw = [wx, wy];
+        });
+}

@@ -1,0 +1,715 @@
+//! Density relaxation by prediction and correction (the seed's §2.1; PCISPH of Solenthaler &
+//! Pajarola 2009): from the step's start, predict the velocity and move the particles, take the
+//! density there, raise the pressure by the density error, recompute the pressure acceleration,
+//! and move again from the step's *start* positions — K times (the seed's K = 10), or until the
+//! mean residual is below a tolerance.
+//!
+//! Choices made here, each for a measured reason (see `docs/solver.md`):
+//! * Split: viscosity and body force are computed first, at the step's start (PCISPH's order),
+//!   so the pressure is relaxed with them included.
+//! * The density at the moved positions is the first-order expansion of the summation density
+//!   about the step's start, ρ*_i = ρⁿ_i + Δt Σ_j m_j (v*_i − v*_j) · ∇_i W_ij, with the kernel
+//!   terms of the step's start. Re-summing at the moved positions adds the second-order change
+//!   of the summation density under shear of the particle lattice, an artefact as large as the
+//!   physical pressure signal that wrecked a Taylor–Green vortex within 30 steps.
+//! * The target is ρ_target = ρⁿ + γ (ρ_rest − ρⁿ): each step removes the fraction γ of the
+//!   density error it starts with, and otherwise asks for a divergence-free motion.
+//! * The stiffness is half the prototype PCISPH value: the prototype assumes only particle i
+//!   moves, while its neighbours move too; the full value over-corrects and, at K = 30, diverges.
+
+use crate::kernel::WendlandC2;
+use crate::particles::{Kind, Particles};
+use rayon::prelude::*;
+
+use super::{Simulation, Workspace};
+use crate::scene::RelaxationMethod;
+
+/// Σ_j |∇W_ij|² + |Σ_j ∇W_ij|² over a full square-lattice neighbourhood of spacing 1 with
+/// h = h_factor (the prototype particle of PCISPH). For spacing d the sums scale as d⁻⁶, which
+/// gives the stiffness δ = d² / (2 Δt² S) used in [`stiffness`].
+pub fn prototype_gradient_sum(h_factor: f64) -> f64 {
+    let reach = (2.0 * h_factor).ceil() as i64 + 1;
+    let (mut sum_sq, mut gx, mut gy) = (0.0, 0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            if i == 0 && j == 0 {
+                continue;
+            }
+            let (x, y) = (i as f64, j as f64);
+            let g = WendlandC2::grad_over_r((x * x + y * y).sqrt(), h_factor);
+            sum_sq += g * g * (x * x + y * y);
+            gx += g * x;
+            gy += g * y;
+        }
+    }
+    sum_sq + gx * gx + gy * gy
+}
+
+/// Σ_j W_ij d² over a perfect square lattice (self included) with h = h_factor · d.
+pub fn lattice_density_factor(h_factor: f64) -> f64 {
+    let reach = (2.0 * h_factor).ceil() as i64 + 1;
+    let mut sum = 0.0;
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            sum += WendlandC2::w(((i * i + j * j) as f64).sqrt(), h_factor);
+        }
+    }
+    sum
+}
+
+/// PCISPH stiffness δ for a particle of diameter d (mass ρ0 d²): p += δ (ρ* − ρ0).
+#[inline(always)]
+pub fn stiffness(d: f64, dt: f64, prototype_sum: f64) -> f64 {
+    0.5 * d * d / (2.0 * dt * dt * prototype_sum)
+}
+
+/// What one relaxation did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Relaxation {
+    pub iterations: usize,
+    /// Mean |ρ* − ρ_target| / ρ_rest at the last iteration (what the tolerance is tested on).
+    pub residual: f64,
+    /// Mean and largest |ρ* − ρ0| / ρ0 over the fluid at the last iteration.
+    pub mean_error: f64,
+    pub max_error: f64,
+}
+
+impl Simulation {
+    /// Relax the density: leaves the predicted end-of-step positions, velocities, density and
+    /// pressure in the workspace (`xs, ys, vxs, vys, rho_star, p, ap`); the particles are not
+    /// touched, so a step found unstable afterwards leaves the state at the step's start.
+    pub(super) fn relax_density(&mut self, dt: f64) -> Relaxation {
+        let ps = &self.particles;
+        let ws = &mut self.workspace;
+        let n = ps.len();
+        let rho_rest = self.params.rho_rest;
+        let body = self.params.body_acceleration(self.frame_acceleration);
+        ws.p.clear();
+        ws.ap.clear();
+        let memory = self.scene.solver.pressure_memory;
+        if memory > 0.0 {
+            // Start from (a fraction of) the last step's pressure and pressure acceleration.
+            ws.p.extend(ps.p.iter().map(|&p| memory * p));
+            ws.ap.extend(
+                ps.apx
+                    .iter()
+                    .zip(&ps.apy)
+                    .map(|(&x, &y)| [memory * x, memory * y]),
+            );
+        } else {
+            // PCISPH proper: the pressure is built up afresh in every step.
+            ws.p.resize(n, 0.0);
+            ws.ap.resize(n, [0.0; 2]);
+        }
+        // In a closed or periodic box the mean density cannot change: relax toward it.
+        let closed = self.open.is_none();
+        set_density_targets(
+            ws,
+            ps,
+            rho_rest,
+            self.scene.solver.density_relaxation,
+            closed,
+        );
+        let (iterations, tolerance) = match self.scene.solver.tolerance {
+            Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
+            None => (self.scene.solver.iterations, None),
+        };
+        let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum);
+        let report = match self.scene.solver.method {
+            RelaxationMethod::Pcisph => {
+                let mut report = Relaxation::default();
+                for k in 1..=iterations {
+                    evaluate(ws, ps, dt, rho_rest, body);
+                    // p_i += δ_i (ρ*_i − ρ_target,i)
+                    for i in 0..n {
+                        if ps.kind[i] == Kind::Fluid {
+                            ws.p[i] -= stiffness_of(i) * ws.residual[i];
+                        }
+                    }
+                    if closed {
+                        remove_mean_pressure(&mut ws.p, ps);
+                    }
+                    let (residual, mean, max) = density_errors(ws, ps, rho_rest);
+                    report = Relaxation {
+                        iterations: k,
+                        residual,
+                        mean_error: mean,
+                        max_error: max,
+                    };
+                    if tolerance.is_some_and(|tol| residual < tol) {
+                        break;
+                    }
+                }
+                report
+            }
+            RelaxationMethod::Bicgstab => {
+                let b = self.layout.bounds;
+                let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
+                let cell = (8.0 * self.scene.particles.spacing).max((area / 400.0).sqrt());
+                ws.coarse.aggregate(ps, b, self.periodicity, cell);
+                bicgstab(ws, ps, dt, rho_rest, body, closed, iterations, tolerance)
+            }
+        };
+        evaluate(ws, ps, dt, rho_rest, body);
+        let (residual, mean, max) = density_errors(ws, ps, rho_rest);
+        let report = Relaxation {
+            residual,
+            mean_error: mean,
+            max_error: max,
+            ..report
+        };
+        move_from_start(ws, ps, dt, self.periodicity);
+        report
+    }
+}
+
+/// The corrector as a Krylov method: the K predictor–corrector iterations solve the linear
+/// system ρ*(p) = ρ_target for the fluid pressures; BiCGSTAB (van der Vorst 1992) with the
+/// PCISPH stiffness as diagonal preconditioner converges the long-wavelength pressure modes
+/// that plain PCISPH (a Richardson iteration) leaves to the following steps — the domain-long
+/// inflow-to-outflow pressure mode among them, whose lag otherwise rings as a pressure wave.
+#[allow(clippy::too_many_arguments)]
+fn bicgstab(
+    ws: &mut Workspace,
+    ps: &Particles,
+    dt: f64,
+    rho_rest: f64,
+    body: [f64; 2],
+    closed: bool,
+    iterations: usize,
+    tolerance: Option<f64>,
+) -> Relaxation {
+    let n = ps.len();
+    let fluid: Vec<bool> = ps.kind.iter().map(|&k| k == Kind::Fluid).collect();
+    let fluid_count = fluid.iter().filter(|&&f| f).count().max(1) as f64;
+    let dot = |a: &[f64], b: &[f64]| -> f64 {
+        let mut s = 0.0;
+        for i in 0..n {
+            if fluid[i] {
+                s += a[i] * b[i];
+            }
+        }
+        s
+    };
+    // Right-hand side: the density residual with no pressure at all, r(0) = ρ_target − ρ*(0).
+    let x0 = std::mem::take(&mut ws.p);
+    ws.p = vec![0.0; n];
+    evaluate(ws, ps, dt, rho_rest, body);
+    let mut rhs = ws.residual.clone();
+    if closed {
+        // A closed box cannot change its volume: only the zero-mean part of the residual can
+        // be removed (the operator's range), the rest is left to the density relaxation γ.
+        let mean = dot(&rhs, &vec![1.0; n]) / fluid_count;
+        for i in 0..n {
+            if fluid[i] {
+                rhs[i] -= mean;
+            }
+        }
+    }
+    // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
+    // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
+    // A y = F(y) − F(0)).
+    let f_zero = pressure_laplacian(ws, ps, dt, body);
+    let diagonal = laplacian_diagonal(ws, ps, dt);
+    {
+        let Workspace {
+            coarse,
+            pairs,
+            rho_start,
+            ..
+        } = &mut *ws;
+        let coupling = |i: usize, q: &crate::geometry::Pair| {
+            let j = q.j as usize;
+            let r2 = q.dx * q.dx + q.dy * q.dy;
+            let hij = 0.5 * (ps.h[i] + ps.h[j]);
+            let rs = rho_start[i] + rho_start[j];
+            dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g * r2
+                / (r2 + 0.01 * hij * hij)
+        };
+        coarse.factorise(ps, pairs, coupling, closed);
+    }
+    let coarse = std::mem::take(&mut ws.coarse);
+    let apply = |ws: &mut Workspace, y: &[f64], out: &mut Vec<f64>| {
+        ws.p.clear();
+        ws.p.extend_from_slice(y);
+        let f = pressure_laplacian(ws, ps, dt, body);
+        out.clear();
+        // In a closed box the constant pressure is in the operator's null space: a slight
+        // shift of the diagonal makes the system regular without changing its other modes.
+        let shift = if closed { 1e-6 } else { 0.0 };
+        out.extend((0..n).map(|i| {
+            if fluid[i] {
+                f[i] - f_zero[i] + shift * diagonal[i] * y[i]
+            } else {
+                0.0
+            }
+        }));
+    };
+    // Two-level preconditioner, multiplicative: coarse correction first, then a Jacobi sweep
+    // on what it leaves, z = z_c + D⁻¹ (v − A z_c).
+    let mut az = Vec::new();
+    let precondition = |ws: &mut Workspace, v: &[f64], out: &mut Vec<f64>, az: &mut Vec<f64>| {
+        out.clear();
+        out.resize(n, 0.0);
+        coarse.add_correction(v, out);
+        apply(ws, out, az);
+        for i in 0..n {
+            if fluid[i] && diagonal[i] != 0.0 {
+                out[i] += (v[i] - az[i]) / diagonal[i];
+            }
+        }
+    };
+    let mut x = x0;
+    let mut r = vec![0.0; n];
+    apply(ws, &x, &mut r);
+    for i in 0..n {
+        r[i] = if fluid[i] { rhs[i] - r[i] } else { 0.0 };
+    }
+    let r_hat = r.clone();
+    let (mut rho_prev, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    let (mut v, mut p) = (vec![0.0; n], vec![0.0; n]);
+    let (mut y, mut z, mut s, mut t) = (Vec::new(), Vec::new(), vec![0.0; n], Vec::new());
+    let mean_abs = |v: &[f64]| dot_abs(v, &fluid) / fluid_count / rho_rest;
+    let mut done = 0;
+    // BiCGSTAB's residual is not monotone: keep the best iterate.
+    let mut best = (mean_abs(&r), x.clone(), 0usize);
+    for k in 1..=iterations {
+        done = k;
+        if tolerance.is_some_and(|tol| mean_abs(&r) < tol) {
+            done = k - 1;
+            break;
+        }
+        let rho = dot(&r_hat, &r);
+        if rho == 0.0 || !rho.is_finite() {
+            break;
+        }
+        let beta = (rho / rho_prev) * (alpha / omega);
+        for i in 0..n {
+            p[i] = r[i] + beta * (p[i] - omega * v[i]);
+        }
+        precondition(ws, &p, &mut y, &mut az);
+        apply(ws, &y, &mut v);
+        let rv = dot(&r_hat, &v);
+        if rv == 0.0 || !rv.is_finite() {
+            break;
+        }
+        alpha = rho / rv;
+        for i in 0..n {
+            s[i] = r[i] - alpha * v[i];
+        }
+        precondition(ws, &s, &mut z, &mut az);
+        apply(ws, &z, &mut t);
+        let tt = dot(&t, &t);
+        omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
+        for i in 0..n {
+            x[i] += alpha * y[i] + omega * z[i];
+            r[i] = s[i] - omega * t[i];
+        }
+        if closed {
+            remove_mean_pressure(&mut x, ps);
+        }
+        let res = mean_abs(&r);
+        if res < best.0 {
+            best = (res, x.clone(), k);
+        }
+        rho_prev = rho;
+        if std::env::var("KARMAN_DEBUG").is_ok() {
+            eprintln!("bicgstab {k}: mean |r| {:.3e}", mean_abs(&r));
+        }
+        if omega == 0.0 {
+            break;
+        }
+    }
+    let _ = x;
+    ws.p = best.1;
+    ws.coarse = coarse;
+    Relaxation {
+        iterations: done,
+        ..Relaxation::default()
+    }
+}
+
+/// F_i = Δt² ρ_i ∇·(∇p/ρ)_i for the fluid with the compact SPH Laplacian of Cummins & Rudman
+/// 1999, ∇·(∇p/ρ)_i = Σ_j m_j 8/(ρ_i + ρ_j)² (p_i − p_j) r_ij·∇_iW_ij / (r_ij² + 0.01 h_ij²),
+/// after extrapolating the boundary pressures from `ws.p`. Its stencil is compact, so unlike
+/// the divergence of the pressure gradient it has no checkerboard null space for a Krylov
+/// solver to fill.
+fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, dt: f64, body: [f64; 2]) -> Vec<f64> {
+    extrapolate_boundary_pressure(ws, ps, body);
+    let Workspace {
+        pairs,
+        rho_start,
+        p,
+        ..
+    } = ws;
+    (0..ps.len())
+        .into_par_iter()
+        .map(|i| {
+            if ps.kind[i] != Kind::Fluid {
+                return 0.0;
+            }
+            let (rho_i, hi) = (rho_start[i], ps.h[i]);
+            let mut sum = 0.0;
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                let r2 = q.dx * q.dx + q.dy * q.dy;
+                if r2 == 0.0 {
+                    continue;
+                }
+                let hij = 0.5 * (hi + ps.h[j]);
+                let rs = rho_i + rho_start[j];
+                sum += ps.mass[j] * 8.0 / (rs * rs) * (p[i] - p[j]) * q.g * r2
+                    / (r2 + 0.01 * hij * hij);
+            }
+            dt * dt * rho_i * sum
+        })
+        .collect()
+}
+
+/// Diagonal of the pressure-Laplacian operator (its fluid–fluid and fluid–wall self terms).
+fn laplacian_diagonal(ws: &Workspace, ps: &Particles, dt: f64) -> Vec<f64> {
+    let Workspace {
+        pairs, rho_start, ..
+    } = ws;
+    (0..ps.len())
+        .into_par_iter()
+        .map(|i| {
+            if ps.kind[i] != Kind::Fluid {
+                return 0.0;
+            }
+            let (rho_i, hi) = (rho_start[i], ps.h[i]);
+            let mut sum = 0.0;
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                let r2 = q.dx * q.dx + q.dy * q.dy;
+                if r2 == 0.0 || ps.kind[j] == Kind::Wall || ps.kind[j] == Kind::Inlet {
+                    // Neumann neighbours follow p_i: no diagonal contribution to first order.
+                    continue;
+                }
+                let hij = 0.5 * (hi + ps.h[j]);
+                let rs = rho_i + rho_start[j];
+                sum += ps.mass[j] * 8.0 / (rs * rs) * q.g * r2 / (r2 + 0.01 * hij * hij);
+            }
+            dt * dt * rho_i * sum
+        })
+        .collect()
+}
+
+fn dot_abs(v: &[f64], mask: &[bool]) -> f64 {
+    v.iter()
+        .zip(mask)
+        .filter(|(_, &m)| m)
+        .map(|(x, _)| x.abs())
+        .sum()
+}
+
+/// v*_i = vⁿ_i + Δt (a_np + a_p) for the fluid; strips keep their prescribed velocity, walls
+/// are at rest.
+fn predict_velocities(ws: &mut Workspace, ps: &Particles, dt: f64) {
+    let Workspace {
+        vxs, vys, anp, ap, ..
+    } = ws;
+    let n = ps.len();
+    vxs.resize(n, 0.0);
+    vys.resize(n, 0.0);
+    (&mut *vxs, &mut *vys)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, (vx, vy))| match ps.kind[i] {
+            Kind::Fluid => {
+                *vx = ps.vx[i] + dt * (anp[i][0] + ap[i][0]);
+                *vy = ps.vy[i] + dt * (anp[i][1] + ap[i][1]);
+            }
+            Kind::Wall => (*vx, *vy) = (0.0, 0.0),
+            Kind::Inlet | Kind::Outlet => (*vx, *vy) = (ps.vx[i], ps.vy[i]),
+        });
+}
+
+/// x^{n+1} = xⁿ + Δt v* for everything but walls, wrapped into the periodic box.
+fn move_from_start(ws: &mut Workspace, ps: &Particles, dt: f64, per: crate::geometry::Periodicity) {
+    let Workspace {
+        xs, ys, vxs, vys, ..
+    } = ws;
+    let n = ps.len();
+    xs.resize(n, 0.0);
+    ys.resize(n, 0.0);
+    (&mut *xs, &mut *ys)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, (x, y))| {
+            if ps.kind[i] == Kind::Wall {
+                (*x, *y) = (ps.x[i], ps.y[i]);
+            } else {
+                (*x, *y) = per.wrap(ps.x[i] + dt * vxs[i], ps.y[i] + dt * vys[i]);
+            }
+        });
+}
+
+/// Summation density at the step's start, ρⁿ_i = Σ_j m_j W_ij, and the step's target
+/// ρ_target = ρⁿ + γ (ρ_rest − ρⁿ) (boundary particles: ρ_rest).
+fn set_density_targets(
+    ws: &mut Workspace,
+    ps: &Particles,
+    rho_rest: f64,
+    gamma: f64,
+    closed: bool,
+) {
+    let Workspace {
+        pairs,
+        rho_start,
+        rho_target,
+        ..
+    } = ws;
+    let n = ps.len();
+    rho_start.resize(n, rho_rest);
+    rho_target.resize(n, rho_rest);
+    rho_start.par_iter_mut().enumerate().for_each(|(i, rs)| {
+        *rs = if ps.kind[i] == Kind::Fluid {
+            pairs
+                .of(i)
+                .iter()
+                .map(|q| ps.mass[q.j as usize] * q.w)
+                .sum()
+        } else {
+            rho_rest
+        };
+    });
+    let reference = if closed {
+        let (mut sm, mut sr) = (0.0, 0.0);
+        for i in 0..n {
+            if ps.kind[i] == Kind::Fluid {
+                sm += ps.mass[i];
+                sr += ps.mass[i] * rho_start[i];
+            }
+        }
+        if sm > 0.0 {
+            sr / sm
+        } else {
+            rho_rest
+        }
+    } else {
+        rho_rest
+    };
+    (&*rho_start, &mut *rho_target)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, (&rho_n, t))| {
+            *t = if ps.kind[i] == Kind::Fluid {
+                rho_n + gamma * (reference - rho_n)
+            } else {
+                rho_rest
+            };
+        });
+}
+
+/// ρ*_i = ρⁿ_i + Δt Σ_j m_j (v*_i − v*_j) · ∇_i W_ij for the fluid, and the residual
+/// r_i = ρ_target,i − ρ*_i (0 for boundary particles).
+fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
+    let Workspace {
+        pairs,
+        vxs,
+        vys,
+        rho_start,
+        rho_star,
+        rho_target,
+        residual,
+        ..
+    } = ws;
+    let n = ps.len();
+    rho_star.resize(n, rho_rest);
+    residual.resize(n, 0.0);
+    (&mut *rho_star, &mut *residual)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, (rho, res))| {
+            if ps.kind[i] != Kind::Fluid {
+                *rho = rho_rest;
+                *res = 0.0;
+                return;
+            }
+            let (ui, vi) = (vxs[i], vys[i]);
+            let mut rate = 0.0;
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                rate += ps.mass[j] * q.g * ((ui - vxs[j]) * q.dx + (vi - vys[j]) * q.dy);
+            }
+            *rho = rho_start[i] + dt * rate;
+            *res = rho_target[i] - *rho;
+        });
+}
+
+/// Mean |ρ* − ρ_target|, mean |ρ* − ρ_rest| and max |ρ* − ρ_rest| over the fluid, relative to
+/// ρ_rest (sequential sums: independent of the thread count).
+fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f64) {
+    let (mut res, mut mean, mut max, mut count) = (0.0, 0.0, 0.0f64, 0usize);
+    for i in 0..ps.len() {
+        if ps.kind[i] == Kind::Fluid {
+            let e = ((ws.rho_star[i] - rho_rest) / rho_rest).abs();
+            res += ws.residual[i].abs() / rho_rest;
+            mean += e;
+            max = max.max(e);
+            count += 1;
+        }
+    }
+    let c = count.max(1) as f64;
+    (res / c, mean / c, max)
+}
+
+/// Evaluate the step for the fluid pressures in `ws.p`: boundary pressures, pressure
+/// acceleration, predicted velocities, predicted density and its residual.
+fn evaluate(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64, body: [f64; 2]) {
+    extrapolate_boundary_pressure(ws, ps, body);
+    pressure_acceleration(ws, ps);
+    predict_velocities(ws, ps, dt);
+    predict_density(ws, ps, dt, rho_rest);
+}
+
+/// Without an outlet nothing fixes the level of the pressure: a closed or periodic box cannot
+/// change its volume, so any mean density error would raise all pressures together, step after
+/// step, and the symmetric pressure force turns a large uniform pressure into noise on a
+/// disordered set of particles. The level is fixed at a zero (mass-weighted) mean instead.
+fn remove_mean_pressure(p: &mut [f64], ps: &Particles) {
+    let (mut sm, mut sp) = (0.0, 0.0);
+    for i in 0..ps.len() {
+        if ps.kind[i] == Kind::Fluid {
+            sm += ps.mass[i];
+            sp += ps.mass[i] * p[i];
+        }
+    }
+    if sm > 0.0 {
+        let mean = sp / sm;
+        for (i, pi) in p.iter_mut().enumerate() {
+            if ps.kind[i] == Kind::Fluid {
+                *pi -= mean;
+            }
+        }
+    }
+}
+
+/// Pressure of the boundary particles from their fluid neighbours (Adami et al. 2012):
+/// p_b = (Σ_f p_f W_bf + f · Σ_f ρ_f r_bf W_bf) / Σ_f W_bf, with f the body acceleration of the
+/// fluid in the cylinder's frame. Walls and the inlet get this zero-gradient (hydrostatically
+/// corrected) pressure, the outlet the reference pressure 0; a boundary particle with no fluid
+/// neighbour gets 0.
+fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64; 2]) {
+    let Workspace {
+        pairs,
+        rho_start,
+        p,
+        p_boundary,
+        ..
+    } = ws;
+    p_boundary.resize(ps.len(), 0.0);
+    let fluid_p: &[f64] = p;
+    p_boundary.par_iter_mut().enumerate().for_each(|(i, pb)| {
+        match ps.kind[i] {
+            Kind::Fluid => return,
+            // The outlet holds the reference pressure of an open domain.
+            Kind::Outlet => {
+                *pb = 0.0;
+                return;
+            }
+            Kind::Wall | Kind::Inlet => {}
+        }
+        let (mut sw, mut sp, mut srx, mut sry) = (0.0, 0.0, 0.0, 0.0);
+        for q in pairs.of(i) {
+            let j = q.j as usize;
+            if ps.kind[j] != Kind::Fluid {
+                continue;
+            }
+            sw += q.w;
+            sp += fluid_p[j] * q.w;
+            srx += rho_start[j] * q.dx * q.w;
+            sry += rho_start[j] * q.dy * q.w;
+        }
+        *pb = if sw > 0.0 {
+            (sp + body[0] * srx + body[1] * sry) / sw
+        } else {
+            0.0
+        };
+    });
+    p.par_iter_mut()
+        .zip(p_boundary.par_iter())
+        .enumerate()
+        .for_each(|(i, (pi, &pb))| {
+            if ps.kind[i] != Kind::Fluid {
+                *pi = pb;
+            }
+        });
+}
+
+/// a_p,i = − Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_i W_ij (symmetric form, conserves momentum); the
+/// part due to wall particles is kept for the force on the body.
+fn pressure_acceleration(ws: &mut Workspace, ps: &Particles) {
+    let Workspace {
+        pairs,
+        rho_start,
+        p,
+        ap,
+        ap_wall,
+        ..
+    } = ws;
+    let n = ps.len();
+    ap.resize(n, [0.0; 2]);
+    ap_wall.resize(n, [0.0; 2]);
+    ap.par_iter_mut()
+        .zip(ap_wall.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (a, aw))| {
+            *a = [0.0; 2];
+            *aw = [0.0; 2];
+            if ps.kind[i] != Kind::Fluid {
+                return;
+            }
+            let rho_i = rho_start[i];
+            let pi_term = p[i] / (rho_i * rho_i);
+            let (mut ax, mut ay, mut wx, mut wy) = (0.0, 0.0, 0.0, 0.0);
+            for q in pairs.of(i) {
+                let j = q.j as usize;
+                let rho_j = rho_start[j];
+                // Difference form: a uniform pressure exerts no force.
+                let c = -ps.mass[j] / (rho_i * rho_j) * (p[j] - p[i]) * q.g;
+                ax += c * q.dx;
+                ay += c * q.dy;
+                if ps.kind[j] == Kind::Wall {
+                    // Force on the body: the symmetric momentum exchange with the wall particle.
+                    let cw = -ps.mass[j] * (pi_term + p[j] / (rho_j * rho_j)) * q.g;
+                    wx += cw * q.dx;
+                    wy += cw * q.dy;
+                }
+            }
+            *a = [ax, ay];
+            *aw = [wx, wy];
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prototype_sum_scales_like_the_lattice() {
+        let s = prototype_gradient_sum(1.3);
+        assert!(s > 0.0 && s.is_finite());
+        // The sum at spacing d, computed directly, is s / d⁶.
+        let d: f64 = 0.1;
+        let h = 1.3 * d;
+        let mut direct = 0.0;
+        for i in -4i64..=4 {
+            for j in -4i64..=4 {
+                if i == 0 && j == 0 {
+                    continue;
+                }
+                let (x, y) = (i as f64 * d, j as f64 * d);
+                let g = WendlandC2::grad_over_r((x * x + y * y).sqrt(), h);
+                direct += g * g * (x * x + y * y);
+            }
+        }
+        assert!(
+            (direct - s / d.powi(6)).abs() < 1e-9 * direct,
+            "{direct} vs {}",
+            s / d.powi(6)
+        );
+        assert!((lattice_density_factor(1.3) - 1.0105).abs() < 1e-3);
+    }
+}
