@@ -8,6 +8,7 @@
 // Particle data is struct-of-arrays: index loops over several arrays at once are the idiom.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bench;
 pub mod boundary;
 pub mod diagnostics;
 pub mod geometry;

@@ -29,6 +29,12 @@ enum Command {
     },
     /// List the built-in scenes.
     Scenes,
+    /// Cost figures: 1 and 2 threads at three particle sizes of seed-single.
+    Bench {
+        /// Steps timed per configuration (after 3 warm-up steps).
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+    },
 }
 
 #[derive(clap::Args, Default)]
@@ -76,6 +82,7 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
+        Command::Bench { steps } => bench(steps),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -160,4 +167,70 @@ fn run(args: RunArgs) -> Result<(), String> {
             out.display()
         )),
     }
+}
+
+fn bench(steps: usize) -> Result<(), String> {
+    if steps == 0 {
+        return Err("--steps must be at least 1".into());
+    }
+    let base = Scene::load("seed-single").map_err(|e| e.to_string())?;
+    println!(
+        "{:>8} {:>7} {:>9} {:>6} {:>9} {:>14} {:>16} {:>10}",
+        "spacing",
+        "threads",
+        "particles",
+        "steps",
+        "wall_s",
+        "particle-steps/s",
+        "interactions/s",
+        "s/step"
+    );
+    let mut rows = Vec::new();
+    for spacing in [0.2, 0.141, 0.1] {
+        let scene = base
+            .with_overrides(&[format!("particles.spacing={spacing}")])
+            .map_err(|e| e.to_string())?;
+        for threads in [1, 2] {
+            let r = karman::bench::measure(&scene, threads, steps).map_err(|e| e.to_string())?;
+            println!(
+                "{:>8} {:>7} {:>9} {:>6} {:>9.2} {:>16.3e} {:>16.3e} {:>10.4}",
+                r.spacing,
+                r.threads,
+                r.particles,
+                r.steps,
+                r.wall_seconds,
+                r.particle_steps_per_second,
+                r.interactions_per_second,
+                r.seconds_per_step
+            );
+            rows.push(r);
+        }
+    }
+    let two: Vec<_> = rows.iter().filter(|r| r.threads == 2).collect();
+    if let (Some(small), Some(large)) = (two.first(), two.last()) {
+        let exponent = (large.seconds_per_step / small.seconds_per_step).ln()
+            / (large.particles as f64 / small.particles as f64).ln();
+        println!(
+            "cost per step grows as N^{exponent:.2} (2 threads, {} → {} particles)",
+            small.particles, large.particles
+        );
+        let steps_to_end = base.time.t_end / base.time.dt_max;
+        println!(
+            "projected seed-single to t = {}: {:.0} s on 2 threads ({} steps of {:.4} s)",
+            base.time.t_end,
+            large.seconds_per_step * steps_to_end,
+            steps_to_end,
+            large.seconds_per_step
+        );
+    }
+    for pair in rows.chunks(2) {
+        if let [one, two] = pair {
+            println!(
+                "spacing {}: 2 threads / 1 thread speed-up {:.2}",
+                one.spacing,
+                one.seconds_per_step / two.seconds_per_step
+            );
+        }
+    }
+    Ok(())
 }

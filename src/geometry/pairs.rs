@@ -18,6 +18,8 @@ pub struct Pair {
     pub w: f64,
     /// (1/r) dW/dr: ∇_i W_ij = g r_ij.
     pub g: f64,
+    /// Coefficient of the pair in the step's pressure operator (set by the solver).
+    pub k: f64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -50,7 +52,14 @@ impl PairTable {
                     let r2 = dx * dx + dy * dy;
                     if r2 < 4.0 * hij * hij {
                         let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
-                        slots[k] = Pair { j, dx, dy, w, g };
+                        slots[k] = Pair {
+                            j,
+                            dx,
+                            dy,
+                            w,
+                            g,
+                            k: 0.0,
+                        };
                         k += 1;
                     }
                 }
@@ -63,6 +72,16 @@ impl PairTable {
     pub fn of(&self, i: usize) -> &[Pair] {
         let s = i * self.stride;
         &self.pairs[s..s + self.count[i] as usize]
+    }
+
+    /// Visit every particle's pairs mutably, in parallel.
+    pub fn for_each_row_mut(&mut self, f: impl Fn(usize, &mut [Pair]) + Sync) {
+        let stride = self.stride;
+        self.pairs
+            .par_chunks_mut(stride)
+            .zip(self.count.par_iter())
+            .enumerate()
+            .for_each(|(i, (row, &c))| f(i, &mut row[..c as usize]));
     }
 
     /// Number of interacting pairs (self pairs included).

@@ -100,6 +100,10 @@ pub(crate) struct Workspace {
     pub pairs: PairTable,
     /// Summation density at the step's start.
     pub rho_start: Vec<f64>,
+    /// The step's pressure operator.
+    pub operator: pcisph::SparseOperator,
+    /// Pressure operator applied to the current pressure.
+    pub laplacian: Vec<f64>,
     /// Coarse level of the pressure preconditioner.
     pub coarse: coarse::CoarseLevel,
     /// Predicted positions and velocities of the density relaxation.

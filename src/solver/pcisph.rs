@@ -209,30 +209,20 @@ fn bicgstab(
     // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
-    let f_zero = pressure_laplacian(ws, ps, dt, body);
-    let diagonal = laplacian_diagonal(ws, ps, dt);
+    set_laplacian_coefficients(ws, ps, dt);
+    pressure_laplacian(ws, ps, body);
+    let f_zero = ws.laplacian.clone();
+    let diagonal = laplacian_diagonal(ws, ps);
     {
-        let Workspace {
-            coarse,
-            pairs,
-            rho_start,
-            ..
-        } = &mut *ws;
-        let coupling = |i: usize, q: &crate::geometry::Pair| {
-            let j = q.j as usize;
-            let r2 = q.dx * q.dx + q.dy * q.dy;
-            let hij = 0.5 * (ps.h[i] + ps.h[j]);
-            let rs = rho_start[i] + rho_start[j];
-            dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g * r2
-                / (r2 + 0.01 * hij * hij)
-        };
-        coarse.factorise(ps, pairs, coupling, closed);
+        let Workspace { coarse, pairs, .. } = &mut *ws;
+        coarse.factorise(ps, pairs, |_, q| q.k, closed);
     }
     let coarse = std::mem::take(&mut ws.coarse);
     let apply = |ws: &mut Workspace, y: &[f64], out: &mut Vec<f64>| {
         ws.p.clear();
         ws.p.extend_from_slice(y);
-        let f = pressure_laplacian(ws, ps, dt, body);
+        pressure_laplacian(ws, ps, body);
+        let f = &ws.laplacian;
         out.clear();
         // In a closed box the constant pressure is in the operator's null space: a slight
         // shift of the diagonal makes the system regular without changing its other modes.
@@ -329,68 +319,113 @@ fn bicgstab(
     }
 }
 
-/// F_i = Δt² ρ_i ∇·(∇p/ρ)_i for the fluid with the compact SPH Laplacian of Cummins & Rudman
-/// 1999, ∇·(∇p/ρ)_i = Σ_j m_j 8/(ρ_i + ρ_j)² (p_i − p_j) r_ij·∇_iW_ij / (r_ij² + 0.01 h_ij²),
-/// after extrapolating the boundary pressures from `ws.p`. Its stencil is compact, so unlike
-/// the divergence of the pressure gradient it has no checkerboard null space for a Krylov
-/// solver to fill.
-fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, dt: f64, body: [f64; 2]) -> Vec<f64> {
-    extrapolate_boundary_pressure(ws, ps, body);
+/// k_ij = Δt² ρ_i m_j 8/(ρ_i + ρ_j)² r_ij·∇_iW_ij / (r_ij² + 0.01 h_ij²): the pair coefficients
+/// of F_i = Δt² ρ_i ∇·(∇p/ρ)_i = Σ_j k_ij (p_i − p_j), the compact SPH Laplacian of Cummins &
+/// Rudman 1999. Its stencil is compact, so unlike the divergence of the pressure gradient it
+/// has no checkerboard null space for a Krylov solver to fill. Computed once per step.
+fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
     let Workspace {
         pairs,
         rho_start,
-        p,
+        operator,
         ..
     } = ws;
-    (0..ps.len())
-        .into_par_iter()
-        .map(|i| {
-            if ps.kind[i] != Kind::Fluid {
-                return 0.0;
-            }
-            let (rho_i, hi) = (rho_start[i], ps.h[i]);
-            let mut sum = 0.0;
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                let r2 = q.dx * q.dx + q.dy * q.dy;
-                if r2 == 0.0 {
-                    continue;
-                }
-                let hij = 0.5 * (hi + ps.h[j]);
-                let rs = rho_i + rho_start[j];
-                sum += ps.mass[j] * 8.0 / (rs * rs) * (p[i] - p[j]) * q.g * r2
-                    / (r2 + 0.01 * hij * hij);
-            }
-            dt * dt * rho_i * sum
-        })
-        .collect()
+    let rho_start: &[f64] = rho_start;
+    pairs.for_each_row_mut(|i, row| {
+        let fluid = ps.kind[i] == Kind::Fluid;
+        for q in row {
+            let j = q.j as usize;
+            let r2 = q.dx * q.dx + q.dy * q.dy;
+            q.k = if fluid && r2 > 0.0 {
+                let hij = 0.5 * (ps.h[i] + ps.h[j]);
+                let rs = rho_start[i] + rho_start[j];
+                dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g * r2
+                    / (r2 + 0.01 * hij * hij)
+            } else {
+                0.0
+            };
+        }
+    });
+    // The operator is applied some forty times per step: keep it as a compact sparse matrix
+    // (u32 column, f32 coefficient), a seventh of the pair table's memory traffic.
+    operator.build(ps, pairs);
 }
 
-/// Diagonal of the pressure-Laplacian operator (its fluid–fluid and fluid–wall self terms).
-fn laplacian_diagonal(ws: &Workspace, ps: &Particles, dt: f64) -> Vec<f64> {
+/// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
+/// `ws.p`, into `ws.laplacian`.
+fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, body: [f64; 2]) {
+    extrapolate_boundary_pressure(ws, ps, body);
     let Workspace {
-        pairs, rho_start, ..
+        operator,
+        p,
+        laplacian: out,
+        ..
     } = ws;
+    out.resize(ps.len(), 0.0);
+    operator.apply(p, out);
+}
+
+/// The pressure operator as a sparse matrix in rows of fluid particles.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SparseOperator {
+    start: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f32>,
+    row_sum: Vec<f64>,
+}
+
+impl SparseOperator {
+    fn build(&mut self, ps: &Particles, pairs: &crate::geometry::PairTable) {
+        let n = ps.len();
+        self.start.clear();
+        self.cols.clear();
+        self.vals.clear();
+        self.row_sum.clear();
+        self.start.push(0);
+        for i in 0..n {
+            let mut sum = 0.0;
+            if ps.kind[i] == Kind::Fluid {
+                for q in pairs.of(i) {
+                    if q.k != 0.0 {
+                        self.cols.push(q.j);
+                        self.vals.push(q.k as f32);
+                        sum += (q.k as f32) as f64;
+                    }
+                }
+            }
+            self.row_sum.push(sum);
+            self.start.push(self.cols.len() as u32);
+        }
+    }
+
+    /// out_i = Σ_j k_ij (p_i − p_j) = p_i Σ_j k_ij − Σ_j k_ij p_j.
+    fn apply(&self, p: &[f64], out: &mut [f64]) {
+        out.par_iter_mut().enumerate().for_each(|(i, f)| {
+            let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+            let mut acc = 0.0;
+            for k in s..e {
+                acc += self.vals[k] as f64 * p[self.cols[k] as usize];
+            }
+            *f = p[i] * self.row_sum[i] - acc;
+        });
+    }
+}
+
+/// Diagonal of the pressure operator: Σ_j k_ij over the neighbours whose pressure does not
+/// follow p_i (fluid and the Dirichlet outlet; walls and inlet extrapolate it).
+fn laplacian_diagonal(ws: &Workspace, ps: &Particles) -> Vec<f64> {
     (0..ps.len())
         .into_par_iter()
         .map(|i| {
             if ps.kind[i] != Kind::Fluid {
                 return 0.0;
             }
-            let (rho_i, hi) = (rho_start[i], ps.h[i]);
-            let mut sum = 0.0;
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                let r2 = q.dx * q.dx + q.dy * q.dy;
-                if r2 == 0.0 || ps.kind[j] == Kind::Wall || ps.kind[j] == Kind::Inlet {
-                    // Neumann neighbours follow p_i: no diagonal contribution to first order.
-                    continue;
-                }
-                let hij = 0.5 * (hi + ps.h[j]);
-                let rs = rho_i + rho_start[j];
-                sum += ps.mass[j] * 8.0 / (rs * rs) * q.g * r2 / (r2 + 0.01 * hij * hij);
-            }
-            dt * dt * rho_i * sum
+            ws.pairs
+                .of(i)
+                .iter()
+                .filter(|q| matches!(ps.kind[q.j as usize], Kind::Fluid | Kind::Outlet))
+                .map(|q| q.k)
+                .sum()
         })
         .collect()
 }

@@ -1,0 +1,55 @@
+//! `karman bench`: cost figures of the solver — particles, steps, wall seconds, particle-steps
+//! per second and neighbour interactions per second for 1 and 2 threads at three particle
+//! sizes of the seed's case, and the projected wall time of `seed-single` to its end time.
+//! Figures, not a pass/fail test: compare the ratios measured in one run.
+
+use crate::scene::Scene;
+use crate::solver::{SimError, Simulation};
+use std::time::Instant;
+
+/// One measured configuration.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    pub scene: String,
+    pub spacing: f64,
+    pub threads: usize,
+    pub particles: usize,
+    pub steps: usize,
+    pub wall_seconds: f64,
+    pub particle_steps_per_second: f64,
+    pub interactions_per_second: f64,
+    pub seconds_per_step: f64,
+}
+
+/// Time `steps` steps (after 3 warm-up steps) of `scene` on a pool of `threads` threads.
+pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, SimError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| SimError::InvalidArgument(format!("thread pool: {e}")))?;
+    pool.install(|| {
+        let mut sim = Simulation::new(scene)?;
+        for _ in 0..3 {
+            sim.step()?;
+        }
+        let start = Instant::now();
+        let mut pairs = 0usize;
+        for _ in 0..steps {
+            sim.step()?;
+            pairs += sim.neighbour_pairs();
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let n = sim.fluid_count();
+        Ok(BenchRow {
+            scene: scene.name.clone(),
+            spacing: scene.particles.spacing,
+            threads,
+            particles: n,
+            steps,
+            wall_seconds: wall,
+            particle_steps_per_second: (n * steps) as f64 / wall,
+            interactions_per_second: pairs as f64 / wall,
+            seconds_per_step: wall / steps as f64,
+        })
+    })
+}
