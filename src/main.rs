@@ -120,6 +120,7 @@ fn run(args: RunArgs) -> Result<(), String> {
         out_dir: Some(out.clone()),
         t_end: Some(t_end),
         picture: Some(karman::output::picture::vorticity_png),
+        force_plot: Some(karman::output::picture::force_history_png),
     };
     let bar = if args.quiet {
         ProgressBar::hidden()

@@ -19,6 +19,9 @@ use std::time::Instant;
 /// Draws a picture of the simulation into a PNG file (provided by the CLI build).
 pub type PictureFn = fn(&Simulation, &Path) -> io::Result<()>;
 
+/// Plots a run's force history into a PNG file (provided by the CLI build).
+pub type PlotFn = fn(&Series, &str, &Path) -> io::Result<()>;
+
 /// How to run.
 #[derive(Clone, Default)]
 pub struct RunConfig {
@@ -28,6 +31,8 @@ pub struct RunConfig {
     pub t_end: Option<f64>,
     /// Picture writer for the end of the run and the scene's snapshot times.
     pub picture: Option<PictureFn>,
+    /// Force-history plot written at the end (`forces.png`), for scenes with a cylinder.
+    pub force_plot: Option<PlotFn>,
 }
 
 /// The per-step series a summary is computed from.
@@ -213,6 +218,19 @@ pub fn run_scene(
         if let Err(e) = draw(&sim, &w.dir.join(name)) {
             if outcome.is_ok() {
                 outcome = Err(format!("writing picture: {e}"));
+            }
+        }
+    }
+    if let (Some(w), Some(plot), true) = (&writers, cfg.force_plot, sim.scene().cylinder.is_some())
+    {
+        let title = format!(
+            "{} (Re = {}): force coefficients",
+            sim.scene().name,
+            sim.scene().fluid.re
+        );
+        if let Err(e) = plot(&series, &title, &w.dir.join("forces.png")) {
+            if outcome.is_ok() {
+                outcome = Err(format!("writing forces.png: {e}"));
             }
         }
     }

@@ -161,3 +161,31 @@ fn forces_do_not_depend_on_the_thread_count() {
         assert_eq!(a.fy.to_bits(), b.fy.to_bits());
     }
 }
+
+/// A restored state replays the following steps bitwise (the step depends on the state only).
+#[test]
+fn restored_state_replays_bitwise() {
+    let scene = Scene::load("re100")
+        .unwrap()
+        .with_overrides(&[
+            "domain.x_min=-3.0".into(),
+            "domain.x_max=5.0".into(),
+            "domain.y_min=-2.5".into(),
+            "domain.y_max=2.5".into(),
+            "probes=[{x=3.0, y=0.0}]".into(),
+        ])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    for _ in 0..7 {
+        sim.step().unwrap();
+    }
+    let saved = sim.save_state();
+    let first: Vec<_> = (0..30).map(|_| sim.step().unwrap().force).collect();
+    let mut other = Simulation::new(&scene).unwrap();
+    other.restore_state(&saved);
+    let again: Vec<_> = (0..30).map(|_| other.step().unwrap().force).collect();
+    for (a, b) in first.iter().zip(&again) {
+        assert_eq!(a.fx.to_bits(), b.fx.to_bits());
+        assert_eq!(a.fy.to_bits(), b.fy.to_bits());
+    }
+}

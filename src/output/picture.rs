@@ -192,3 +192,58 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
     root.present()?;
     Ok(())
 }
+
+/// PNG plot of Cd and Cl against time (two panels), from a run's series.
+pub fn force_history_png(series: &crate::run::Series, title: &str, path: &Path) -> io::Result<()> {
+    draw_forces(series, title, path)
+        .map_err(|e| io::Error::other(format!("plot {}: {e}", path.display())))
+}
+
+fn draw_forces(
+    s: &crate::run::Series,
+    title: &str,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    if s.t.len() < 2 {
+        return Ok(());
+    }
+    let root = BitMapBackend::new(path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 18))?;
+    let (top, bottom) = root.split_vertically(280);
+    let t0 = s.t[0];
+    let t1 = *s.t.last().expect("non-empty");
+    for (area, values, label, color) in [
+        (&top, &s.cd, "Cd", RGBColor(40, 80, 160)),
+        (&bottom, &s.cl, "Cl", RGBColor(180, 50, 40)),
+    ] {
+        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        let (mut lo, mut hi) = finite
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        if !(lo < hi) {
+            lo -= 1.0;
+            hi += 1.0;
+        }
+        let pad = 0.05 * (hi - lo);
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("t U / D")
+            .y_desc(label)
+            .draw()?;
+        chart.draw_series(LineSeries::new(
+            s.t.iter()
+                .zip(values.iter())
+                .filter(|(_, v)| v.is_finite())
+                .map(|(&t, &v)| (t, v)),
+            &color,
+        ))?;
+    }
+    root.present()?;
+    Ok(())
+}

@@ -47,10 +47,10 @@ wall_layers = 3
 u = 1.0
 v = 0.0
 profile = "uniform"
-ramp_time = 0.0          # impulsive start: uniform flow everywhere at t = 0
+ramp_time = 1.0          # smooth start from rest over one convective time
 
 [initial]
-velocity = "inflow"
+velocity = "rest"
 
 [time]
 dt_max = 0.01
@@ -75,18 +75,19 @@ start = 40.0             # St, mean Cd and Cl amplitude from t = 40 on
 "#;
 
 const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
-# mean Cd = 1.32-1.35 (unconfined). Domain height 16 D (blockage 1/16), 10 particles per
-# diameter, inflow 8 D upstream, outflow 24 D downstream, periodic in y.
+# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12, which raises both a
+# little), 10 particles per diameter, inflow 6 D upstream, outflow 18 D downstream,
+# periodic in y.
 name = "re100"
 
 [fluid]
 re = 100.0
 
 [domain]
-x_min = -8.0
-x_max = 24.0
-y_min = -8.0
-y_max = 8.0
+x_min = -6.0
+x_max = 18.0
+y_min = -6.0
+y_max = 6.0
 x_boundary = "inflow-outflow"
 y_boundary = "periodic"
 
@@ -101,14 +102,14 @@ wall_layers = 3
 
 [inflow]
 u = 1.0
-ramp_time = 0.0
+ramp_time = 1.0
 
 [initial]
-velocity = "inflow"
+velocity = "rest"
 
 [time]
 dt_max = 0.01
-t_end = 200.0
+t_end = 150.0
 cfl = 0.25
 
 [solver]
@@ -121,11 +122,11 @@ y = 0.0
 
 [output]
 vtk_interval = 5.0
-snapshots = [100.0]
+snapshots = [100.0, 150.0]
 vorticity_range = 3.0
 
 [analysis]
-start = 100.0
+start = 75.0
 "#;
 
 const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:

@@ -244,8 +244,8 @@ pub struct Solver {
     #[serde(default = "default_density_relaxation")]
     pub density_relaxation: f64,
     /// Fraction of the previous step's pressure each step's relaxation starts from
-    /// (0 = plain PCISPH, pressure built afresh every step).
-    #[serde(default)]
+    /// (1 = warm start, the default; 0 = pressure built afresh every step, as PCISPH does).
+    #[serde(default = "one")]
     pub pressure_memory: f64,
     /// Particle shifting coefficient A (Lind et al. 2012); 0 switches shifting off.
     #[serde(default = "default_shifting")]
@@ -266,7 +266,7 @@ impl Default for Solver {
             tolerance: None,
             max_iterations: default_max_iterations(),
             density_relaxation: default_density_relaxation(),
-            pressure_memory: 0.0,
+            pressure_memory: 1.0,
             shifting: default_shifting(),
             max_shift: default_max_shift(),
             density_error_limit: default_density_error_limit(),

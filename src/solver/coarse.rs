@@ -1,5 +1,5 @@
 //! Two-level preconditioner for the pressure system: particles are aggregated into coarse
-//! cells (about eight particle spacings wide), the pressure operator is summed over the cells
+//! cells (about twelve particle spacings wide), the pressure operator is summed over the cells
 //! (Galerkin with piecewise-constant aggregation) and the small coarse system is solved
 //! directly. The point (Jacobi) part handles short pressure waves; the coarse part the long
 //! ones — the inflow-to-outflow pressure drop, the potential-flow pressure of an impulsive
@@ -22,12 +22,7 @@ pub struct CoarseLevel {
     /// Coarse cell of each particle (usize::MAX for non-fluid).
     cell_of: Vec<usize>,
     lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
-    /// Steps since the operator was last factorised.
-    age: usize,
 }
-
-/// Refactorise the coarse operator this often (steps): the particles move little in between.
-const REFACTOR_INTERVAL: usize = 10;
 
 impl CoarseLevel {
     /// Aggregate the fluid particles into cells of about `size`.
@@ -35,9 +30,6 @@ impl CoarseLevel {
         let (lx, ly) = (bounds.x_max - bounds.x_min, bounds.y_max - bounds.y_min);
         let nx = ((lx / size).round() as usize).clamp(1, 64);
         let ny = ((ly / size).round() as usize).clamp(1, 64);
-        if nx != self.nx || ny != self.ny {
-            self.lu = None;
-        }
         self.nx = nx;
         self.ny = ny;
         self.x0 = bounds.x_min;
@@ -59,7 +51,7 @@ impl CoarseLevel {
 
     /// Build and factorise the coarse operator from the pair couplings k_ij of the fine one
     /// (F_i = Σ_j k_ij (p_i − p_j)); `closed` adds a slight diagonal shift for the constant mode.
-    /// Reuses the last factorisation for a few steps.
+    /// Done every step, so that a step depends on the state alone (bitwise replay).
     pub fn factorise(
         &mut self,
         ps: &Particles,
@@ -67,10 +59,6 @@ impl CoarseLevel {
         coupling: impl Fn(usize, &crate::geometry::Pair) -> f64,
         closed: bool,
     ) {
-        if self.lu.is_some() && self.age < REFACTOR_INTERVAL {
-            self.age += 1;
-            return;
-        }
         let nc = self.nx * self.ny;
         let mut a = DMatrix::<f64>::zeros(nc, nc);
         for i in 0..ps.len() {
@@ -110,7 +98,6 @@ impl CoarseLevel {
             }
         }
         self.lu = Some(a.lu());
-        self.age = 0;
     }
 
     /// Coarse correction P A_c⁻¹ Pᵀ r, added to `out`.

@@ -330,26 +330,31 @@ impl Simulation {
 
     /// Cell lists at the step's start with a skin covering this step's motion and shift.
     fn find_neighbours(&mut self, dt: f64) {
-        if self.totals.steps % SORT_INTERVAL == 0 && self.totals.steps > 0 {
-            let order = self.workspace.neighbours.cell_order().to_vec();
-            if order.len() == self.particles.len() {
-                self.particles.permute(&order);
-            }
-        }
         let vmax = self.max_speed();
         let shift = self.scene.solver.max_shift * self.params.h_max;
         let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
-        let ps = &self.particles;
-        self.workspace.neighbours.build(
-            &ps.x,
-            &ps.y,
-            &ps.h,
-            self.params.h_max,
-            skin,
-            self.layout.bounds,
-            self.periodicity,
-        );
+        let build = |sim: &mut Simulation| {
+            let ps = &sim.particles;
+            sim.workspace.neighbours.build(
+                &ps.x,
+                &ps.y,
+                &ps.h,
+                sim.params.h_max,
+                skin,
+                sim.layout.bounds,
+                sim.periodicity,
+            );
+        };
+        build(self);
+        if self.totals.steps % SORT_INTERVAL == 0 {
+            // Reorder by cell for memory locality; the order is a function of the positions
+            // alone, so a restored state replays bitwise.
+            let order = self.workspace.neighbours.cell_order().to_vec();
+            self.particles.permute(&order);
+            build(self);
+        }
         let ws = &mut self.workspace;
+        let ps = &self.particles;
         ws.pairs.build(&ws.neighbours, &ps.x, &ps.y, &ps.h);
     }
 
@@ -584,8 +589,8 @@ impl Simulation {
         self.totals = state.totals;
         self.last_force = state.last_force;
         self.last_max_acceleration = state.last_max_acceleration;
-        // Lists are rebuilt at every step start; the sort order comes from them.
-        self.workspace.neighbours = NeighbourList::default();
+        // Scratch memory only: every step rebuilds what it needs from the state.
+        self.workspace = Workspace::default();
     }
 
     // ---- read-outs ----------------------------------------------------------------------------

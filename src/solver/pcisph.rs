@@ -145,7 +145,7 @@ impl Simulation {
             RelaxationMethod::Bicgstab => {
                 let b = self.layout.bounds;
                 let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
-                let cell = (8.0 * self.scene.particles.spacing).max((area / 400.0).sqrt());
+                let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
                 ws.coarse.aggregate(ps, b, self.periodicity, cell);
                 bicgstab(ws, ps, dt, rho_rest, body, closed, iterations, tolerance)
             }
