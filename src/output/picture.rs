@@ -221,7 +221,10 @@ fn draw_forces(
         let (mut lo, mut hi) = finite
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-        if !(lo < hi) {
+        if lo >= hi || !lo.is_finite() || !hi.is_finite() {
+            (lo, hi) = (lo.min(0.0), hi.max(0.0));
+        }
+        if lo >= hi {
             lo -= 1.0;
             hi += 1.0;
         }

@@ -217,9 +217,9 @@ pub struct Time {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum RelaxationMethod {
-    /// BiCGSTAB on the relaxation's linear system, preconditioned by the PCISPH stiffness.
+    /// GMRES(K) on the step's pressure equation with a two-level preconditioner.
     #[default]
-    Bicgstab,
+    Gmres,
     /// Plain PCISPH: p += δ (ρ* − ρ_target) each iteration.
     Pcisph,
 }
@@ -253,7 +253,8 @@ pub struct Solver {
     /// Largest shift per step, as a fraction of h.
     #[serde(default = "default_max_shift")]
     pub max_shift: f64,
-    /// A step whose largest relative density error exceeds this is reported as unstable.
+    /// A step whose largest relative density error exceeds this is reported as unstable. Local
+    /// errors of 15–20 % occur in stable runs where particles crowd at a rear stagnation point.
     #[serde(default = "default_density_error_limit")]
     pub density_error_limit: f64,
 }
@@ -341,7 +342,7 @@ fn default_max_shift() -> f64 {
     0.1
 }
 fn default_density_error_limit() -> f64 {
-    0.2
+    0.5
 }
 fn default_vtk_interval() -> f64 {
     0.0

@@ -119,9 +119,8 @@ pub(crate) struct Workspace {
     /// Non-pressure and pressure accelerations.
     pub anp: Vec<[f64; 2]>,
     pub ap: Vec<[f64; 2]>,
-    /// Parts of the viscous and pressure accelerations due to wall particles (force on the body).
+    /// Part of the viscous acceleration due to wall particles (viscous force on the body).
     pub av_wall: Vec<[f64; 2]>,
-    pub ap_wall: Vec<[f64; 2]>,
     /// Velocity each particle presents to its neighbours (walls: Adami's no-slip velocity).
     pub interaction_velocity: Vec<[f64; 2]>,
     /// Shift (dx, dy) and velocity correction (du, dv) of each particle.

@@ -4,7 +4,7 @@
 //! and move again from the step's *start* positions — K times (the seed's K = 10), or until the
 //! mean residual is below a tolerance.
 //!
-//! Choices made here, each for a measured reason (see `docs/solver.md`):
+//! Choices made here, each for a measured reason (see `docs/validation.md`):
 //! * Split: viscosity and body force are computed first, at the step's start (PCISPH's order),
 //!   so the pressure is relaxed with them included.
 //! * The density at the moved positions is the first-order expansion of the summation density
@@ -14,8 +14,16 @@
 //!   physical pressure signal that wrecked a Taylor–Green vortex within 30 steps.
 //! * The target is ρ_target = ρⁿ + γ (ρ_rest − ρⁿ): each step removes the fraction γ of the
 //!   density error it starts with, and otherwise asks for a divergence-free motion.
-//! * The stiffness is half the prototype PCISPH value: the prototype assumes only particle i
-//!   moves, while its neighbours move too; the full value over-corrects and, at K = 30, diverges.
+//! * Corrector (`solver.method`): by default the K iterations are GMRES iterations on the
+//!   step's pressure equation Δt² ρ_i ∇·(∇p/ρ)_i = ρ_target,i − ρ*_i(p = 0) (compact SPH
+//!   Laplacian, two-level preconditioner in `coarse.rs`); `"pcisph"` keeps the plain corrector
+//!   p += δ (ρ_target − ρ*) with the PCISPH stiffness δ, at half the prototype value (the
+//!   prototype assumes only particle i moves while its neighbours move too; the full value
+//!   over-corrects and, at K = 30, diverges). Plain PCISPH leaves the long pressure waves to
+//!   later steps, where they ring (Cd swinging 0.6–6 in the seed's domain).
+//! * The pressure force is the difference form −Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij: a
+//!   uniform pressure exerts no force, so the negative pressure of the wake cannot pull
+//!   particles together (tensile instability).
 
 use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particles};
@@ -142,12 +150,12 @@ impl Simulation {
                 }
                 report
             }
-            RelaxationMethod::Bicgstab => {
+            RelaxationMethod::Gmres => {
                 let b = self.layout.bounds;
                 let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
                 let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
                 ws.coarse.aggregate(ps, b, self.periodicity, cell);
-                bicgstab(ws, ps, dt, rho_rest, body, closed, iterations, tolerance)
+                gmres(ws, ps, dt, rho_rest, body, closed, iterations, tolerance)
             }
         };
         evaluate(ws, ps, dt, rho_rest, body);
@@ -163,13 +171,15 @@ impl Simulation {
     }
 }
 
-/// The corrector as a Krylov method: the K predictor–corrector iterations solve the linear
-/// system ρ*(p) = ρ_target for the fluid pressures; BiCGSTAB (van der Vorst 1992) with the
-/// PCISPH stiffness as diagonal preconditioner converges the long-wavelength pressure modes
-/// that plain PCISPH (a Richardson iteration) leaves to the following steps — the domain-long
-/// inflow-to-outflow pressure mode among them, whose lag otherwise rings as a pressure wave.
+/// The corrector as a Krylov method: the K corrector iterations are GMRES(K) iterations (Saad &
+/// Schultz 1986) on the step's pressure equation, right-preconditioned by the two-level
+/// preconditioner (coarse cells solved directly, then a Jacobi sweep). It converges the
+/// long-wavelength pressure modes that plain PCISPH (a Richardson iteration) leaves to the
+/// following steps — the domain-long inflow-to-outflow mode among them, whose lag otherwise
+/// rings as a pressure wave — and, unlike BiCGSTAB (tried first), its residual never grows, so
+/// a hard step cannot return a pressure worse than its warm start.
 #[allow(clippy::too_many_arguments)]
-fn bicgstab(
+fn gmres(
     ws: &mut Workspace,
     ps: &Particles,
     dt: f64,
@@ -255,63 +265,89 @@ fn bicgstab(
     for i in 0..n {
         r[i] = if fluid[i] { rhs[i] - r[i] } else { 0.0 };
     }
-    let r_hat = r.clone();
-    let (mut rho_prev, mut alpha, mut omega) = (1.0, 1.0, 1.0);
-    let (mut v, mut p) = (vec![0.0; n], vec![0.0; n]);
-    let (mut y, mut z, mut s, mut t) = (Vec::new(), Vec::new(), vec![0.0; n], Vec::new());
-    let mean_abs = |v: &[f64]| dot_abs(v, &fluid) / fluid_count / rho_rest;
+    // GMRES(K) with right preconditioning: the residual norm never grows, so a hard step can
+    // only converge less, never return a worse pressure than it started from.
+    let norm = |v: &[f64]| dot(v, v).sqrt();
+    let beta = norm(&r);
+    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(iterations + 1);
+    let mut directions: Vec<Vec<f64>> = Vec::with_capacity(iterations);
+    let mut hess = vec![vec![0.0; iterations]; iterations + 1];
+    let (mut cs, mut sn) = (vec![0.0; iterations], vec![0.0; iterations]);
+    let mut g = vec![0.0; iterations + 1];
+    g[0] = beta;
     let mut done = 0;
-    // BiCGSTAB's residual is not monotone: keep the best iterate.
-    let mut best = (mean_abs(&r), x.clone(), 0usize);
-    for k in 1..=iterations {
-        done = k;
-        if tolerance.is_some_and(|tol| mean_abs(&r) < tol) {
-            done = k - 1;
-            break;
+    let target = tolerance.map(|tol| tol * rho_rest * fluid_count.sqrt());
+    if beta > 0.0 && beta.is_finite() {
+        basis.push(r.iter().map(|v| v / beta).collect());
+        let (mut z, mut w) = (Vec::new(), Vec::new());
+        for k in 0..iterations {
+            if target.is_some_and(|t| g[k].abs() < t) {
+                break;
+            }
+            precondition(ws, &basis[k], &mut z, &mut az);
+            apply(ws, &z, &mut w);
+            directions.push(z.clone());
+            // Modified Gram–Schmidt.
+            for (m, v) in basis.iter().enumerate() {
+                let h = dot(&w, v);
+                hess[m][k] = h;
+                for i in 0..n {
+                    w[i] -= h * v[i];
+                }
+            }
+            let h_next = norm(&w);
+            hess[k + 1][k] = h_next;
+            // Previous Givens rotations, then a new one that zeroes hess[k+1][k].
+            for m in 0..k {
+                let (a, b) = (hess[m][k], hess[m + 1][k]);
+                hess[m][k] = cs[m] * a + sn[m] * b;
+                hess[m + 1][k] = -sn[m] * a + cs[m] * b;
+            }
+            let (a, b) = (hess[k][k], hess[k + 1][k]);
+            let rr = a.hypot(b);
+            if rr == 0.0 || !rr.is_finite() {
+                break;
+            }
+            cs[k] = a / rr;
+            sn[k] = b / rr;
+            hess[k][k] = rr;
+            hess[k + 1][k] = 0.0;
+            g[k + 1] = -sn[k] * g[k];
+            g[k] *= cs[k];
+            done = k + 1;
+            if std::env::var("KARMAN_DEBUG").is_ok() {
+                eprintln!(
+                    "gmres {}: |r| {:.3e} (from {beta:.3e})",
+                    k + 1,
+                    g[k + 1].abs()
+                );
+            }
+            if h_next <= 1e-300 {
+                break;
+            }
+            basis.push(w.iter().map(|v| v / h_next).collect());
         }
-        let rho = dot(&r_hat, &r);
-        if rho == 0.0 || !rho.is_finite() {
-            break;
+        // Back substitution for the update coefficients.
+        let mut y = vec![0.0; done];
+        for m in (0..done).rev() {
+            let mut acc = g[m];
+            for l in m + 1..done {
+                acc -= hess[m][l] * y[l];
+            }
+            y[m] = acc / hess[m][m];
         }
-        let beta = (rho / rho_prev) * (alpha / omega);
-        for i in 0..n {
-            p[i] = r[i] + beta * (p[i] - omega * v[i]);
-        }
-        precondition(ws, &p, &mut y, &mut az);
-        apply(ws, &y, &mut v);
-        let rv = dot(&r_hat, &v);
-        if rv == 0.0 || !rv.is_finite() {
-            break;
-        }
-        alpha = rho / rv;
-        for i in 0..n {
-            s[i] = r[i] - alpha * v[i];
-        }
-        precondition(ws, &s, &mut z, &mut az);
-        apply(ws, &z, &mut t);
-        let tt = dot(&t, &t);
-        omega = if tt > 0.0 { dot(&t, &s) / tt } else { 0.0 };
-        for i in 0..n {
-            x[i] += alpha * y[i] + omega * z[i];
-            r[i] = s[i] - omega * t[i];
+        for (m, z) in directions.iter().take(done).enumerate() {
+            if y[m].is_finite() {
+                for i in 0..n {
+                    x[i] += y[m] * z[i];
+                }
+            }
         }
         if closed {
             remove_mean_pressure(&mut x, ps);
         }
-        let res = mean_abs(&r);
-        if res < best.0 {
-            best = (res, x.clone(), k);
-        }
-        rho_prev = rho;
-        if std::env::var("KARMAN_DEBUG").is_ok() {
-            eprintln!("bicgstab {k}: mean |r| {:.3e}", mean_abs(&r));
-        }
-        if omega == 0.0 {
-            break;
-        }
     }
-    let _ = x;
-    ws.p = best.1;
+    ws.p = x;
     ws.coarse = coarse;
     Relaxation {
         iterations: done,
@@ -428,14 +464,6 @@ fn laplacian_diagonal(ws: &Workspace, ps: &Particles) -> Vec<f64> {
                 .sum()
         })
         .collect()
-}
-
-fn dot_abs(v: &[f64], mask: &[bool]) -> f64 {
-    v.iter()
-        .zip(mask)
-        .filter(|(_, &m)| m)
-        .map(|(x, _)| x.abs())
-        .sum()
 }
 
 /// v*_i = vⁿ_i + Δt (a_np + a_p) for the fluid; strips keep their prescribed velocity, walls
@@ -673,49 +701,31 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64;
         });
 }
 
-/// a_p,i = − Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_i W_ij (symmetric form, conserves momentum); the
-/// part due to wall particles is kept for the force on the body.
+/// a_p,i = − Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij (difference form).
 fn pressure_acceleration(ws: &mut Workspace, ps: &Particles) {
     let Workspace {
         pairs,
         rho_start,
         p,
         ap,
-        ap_wall,
         ..
     } = ws;
-    let n = ps.len();
-    ap.resize(n, [0.0; 2]);
-    ap_wall.resize(n, [0.0; 2]);
-    ap.par_iter_mut()
-        .zip(ap_wall.par_iter_mut())
-        .enumerate()
-        .for_each(|(i, (a, aw))| {
-            *a = [0.0; 2];
-            *aw = [0.0; 2];
-            if ps.kind[i] != Kind::Fluid {
-                return;
-            }
-            let rho_i = rho_start[i];
-            let pi_term = p[i] / (rho_i * rho_i);
-            let (mut ax, mut ay, mut wx, mut wy) = (0.0, 0.0, 0.0, 0.0);
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                let rho_j = rho_start[j];
-                // Difference form: a uniform pressure exerts no force.
-                let c = -ps.mass[j] / (rho_i * rho_j) * (p[j] - p[i]) * q.g;
-                ax += c * q.dx;
-                ay += c * q.dy;
-                if ps.kind[j] == Kind::Wall {
-                    // Force on the body: the symmetric momentum exchange with the wall particle.
-                    let cw = -ps.mass[j] * (pi_term + p[j] / (rho_j * rho_j)) * q.g;
-                    wx += cw * q.dx;
-                    wy += cw * q.dy;
-                }
-            }
-            *a = [ax, ay];
-            *aw = [wx, wy];
-        });
+    ap.resize(ps.len(), [0.0; 2]);
+    ap.par_iter_mut().enumerate().for_each(|(i, a)| {
+        *a = [0.0; 2];
+        if ps.kind[i] != Kind::Fluid {
+            return;
+        }
+        let (rho_i, p_i) = (rho_start[i], p[i]);
+        let (mut ax, mut ay) = (0.0, 0.0);
+        for q in pairs.of(i) {
+            let j = q.j as usize;
+            let c = -ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g;
+            ax += c * q.dx;
+            ay += c * q.dy;
+        }
+        *a = [ax, ay];
+    });
 }
 
 #[cfg(test)]
