@@ -62,7 +62,9 @@ impl std::fmt::Display for RunFailure {
 
 struct Writers {
     dir: PathBuf,
-    forces: CsvWriter,
+    /// Only for scenes with a cylinder.
+    forces: Option<CsvWriter>,
+    solver: CsvWriter,
     probes: Option<CsvWriter>,
     vtk: Option<VtkSeries>,
 }
@@ -71,9 +73,24 @@ impl Writers {
     fn create(dir: &Path, sim: &Simulation) -> io::Result<Writers> {
         std::fs::create_dir_all(dir)?;
         let header = |cols: &[&str]| cols.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        let forces = CsvWriter::create(
-            &dir.join("forces.csv"),
-            &header(&["t", "fx", "fy", "cd", "cl"]),
+        let forces = match sim.scene().cylinder {
+            Some(_) => Some(CsvWriter::create(
+                &dir.join("forces.csv"),
+                &header(&["t", "fx", "fy", "cd", "cl"]),
+            )?),
+            None => None,
+        };
+        let solver = CsvWriter::create(
+            &dir.join("solver.csv"),
+            &header(&[
+                "t",
+                "dt",
+                "iterations",
+                "residual",
+                "density_error_mean",
+                "density_error_max",
+                "fluid_particles",
+            ]),
         )?;
         let scene = sim.scene();
         let probes = if scene.probes.is_empty() {
@@ -95,6 +112,7 @@ impl Writers {
         Ok(Writers {
             dir: dir.to_path_buf(),
             forces,
+            solver,
             probes,
             vtk,
         })
@@ -138,6 +156,7 @@ pub fn run_scene(
     snapshots.sort_by(f64::total_cmp);
     let mut outcome: Result<(), String> = Ok(());
     let write_outputs = |sim: &Simulation,
+                         report: &crate::solver::StepReport,
                          writers: &mut Option<Writers>,
                          next_vtk: &mut f64,
                          snapshots: &mut Vec<f64>|
@@ -145,7 +164,19 @@ pub fn run_scene(
         let Some(w) = writers else { return Ok(()) };
         let t = sim.time();
         let f = sim.force();
-        w.forces.row(&[t, f.fx, f.fy, f.cd, f.cl])?;
+        if let Some(fw) = &mut w.forces {
+            fw.row(&[t, f.fx, f.fy, f.cd, f.cl])?;
+        }
+        let r = &report.relaxation;
+        w.solver.row(&[
+            t,
+            report.dt,
+            r.iterations as f64,
+            r.residual,
+            r.mean_error,
+            r.max_error,
+            sim.fluid_count() as f64,
+        ])?;
         if let Some(pw) = &mut w.probes {
             let mut row = vec![t];
             for p in sim.probes() {
@@ -198,7 +229,9 @@ pub fn run_scene(
                     series.probe_vorticity.push(sim.probe(p.x, p.y).vorticity);
                 }
                 let t0 = Instant::now();
-                if let Err(e) = write_outputs(&sim, &mut writers, &mut next_vtk, &mut snapshots) {
+                if let Err(e) =
+                    write_outputs(&sim, &report, &mut writers, &mut next_vtk, &mut snapshots)
+                {
                     outcome = Err(format!("writing outputs: {e}"));
                 }
                 output_seconds += t0.elapsed().as_secs_f64();
