@@ -11,6 +11,9 @@
 pub mod bench;
 pub mod boundary;
 pub mod diagnostics;
+pub mod ffi;
+#[cfg(feature = "fmu")]
+pub mod fmi2;
 pub mod geometry;
 pub mod kernel;
 pub mod output;

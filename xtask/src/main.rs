@@ -1,8 +1,12 @@
 //! Project tasks (`cargo xtask <task>`), following the cargo-xtask convention.
 //!
-//! * `cargo xtask test` — everything CI runs: the Rust test suite (unit, behaviour and CLI
-//!   tests) in release mode, then a short end-to-end run of the command-line tool.
+//! * `cargo xtask test` — everything CI runs: the Rust test suite (unit, behaviour, CLI and C ABI
+//!   tests) in release mode, a short end-to-end run of the command-line tool, then the
+//!   co-simulation component: the FMU, the C and C++ examples, and the Python (fmpy) tests.
+//! * `cargo xtask fmu` — build the FMI 2.0 Co-Simulation FMU `target/fmu/karman.fmu`.
+//! * `cargo xtask cosim-test` — only the co-simulation part of `test` (FMU, C, C++, Python).
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
@@ -10,8 +14,10 @@ fn main() -> ExitCode {
     let task = std::env::args().nth(1).unwrap_or_default();
     let result = match task.as_str() {
         "test" => test(),
+        "fmu" => fmu().map(|_| ()),
+        "cosim-test" => cosimulation_tests(),
         _ => {
-            eprintln!("usage: cargo xtask test");
+            eprintln!("usage: cargo xtask test|fmu|cosim-test");
             return ExitCode::from(2);
         }
     };
@@ -67,6 +73,156 @@ fn test() -> Result<(), String> {
             return Err(format!("the smoke run wrote no {f}"));
         }
     }
+    cosimulation_tests()?;
     eprintln!("xtask: all tests passed");
+    Ok(())
+}
+
+// ---- co-simulation component ------------------------------------------------------------------
+
+/// Build `target/fmu/karman.fmu`: the library without the CLI dependencies and with the fmi2
+/// entry points, its model description (generated from the Rust variable table) and resources.
+fn fmu() -> Result<PathBuf, String> {
+    let root = root();
+    let features = ["--no-default-features", "--features", "fmu"];
+    run(cargo().args(["build", "--release", "--lib"]).args(features))?;
+    let out = root.join("target/fmu");
+    let staging = out.join("staging");
+    let _ = std::fs::remove_dir_all(&staging);
+    let bin_dir = staging.join("binaries/linux64");
+    std::fs::create_dir_all(&bin_dir).map_err(|e| format!("{}: {e}", bin_dir.display()))?;
+    let so = bin_dir.join("karman.so");
+    std::fs::copy(root.join("target/release/libkarman.so"), &so)
+        .map_err(|e| format!("cannot copy libkarman.so: {e}"))?;
+    // Another build of the default features may have replaced the library meanwhile.
+    let bytes = std::fs::read(&so).map_err(|e| e.to_string())?;
+    if !bytes.windows(10).any(|w| w == b"fmi2DoStep") {
+        return Err(
+            "target/release/libkarman.so has no fmi2DoStep: it was rebuilt without \
+                    the fmu feature meanwhile; run `cargo xtask fmu` again"
+                .into(),
+        );
+    }
+    let xml = staging.join("modelDescription.xml");
+    run(cargo()
+        .args(["run", "--quiet", "--release"])
+        .args(features)
+        .args(["--example", "fmu_model_description", "--"])
+        .arg(&xml))?;
+    let fmu = out.join("karman.fmu");
+    let mut files = vec![
+        ("modelDescription.xml".to_string(), xml),
+        ("binaries/linux64/karman.so".to_string(), so),
+    ];
+    let resources = root.join("fmu/resources");
+    let mut names: Vec<_> = std::fs::read_dir(&resources)
+        .map_err(|e| format!("{}: {e}", resources.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    for name in names {
+        files.push((format!("resources/{name}"), resources.join(&name)));
+    }
+    let doc = root.join("docs/cosimulation.md");
+    if doc.exists() {
+        files.push(("documentation/cosimulation.md".into(), doc));
+    }
+    write_zip(&fmu, &files)?;
+    eprintln!("xtask: wrote {}", fmu.display());
+    Ok(fmu)
+}
+
+fn write_zip(path: &Path, files: &[(String, PathBuf)]) -> Result<(), String> {
+    let tmp = path.with_extension("fmu.tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    for (name, src) in files {
+        let data = std::fs::read(src).map_err(|e| format!("{}: {e}", src.display()))?;
+        zip.start_file(name.as_str(), options)
+            .map_err(|e| format!("zip {name}: {e}"))?;
+        zip.write_all(&data)
+            .map_err(|e| format!("zip {name}: {e}"))?;
+    }
+    zip.finish().map_err(|e| format!("zip: {e}"))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The FMU, the C and C++ examples against the C ABI, and the Python tests of the FMU.
+fn cosimulation_tests() -> Result<(), String> {
+    let root = root();
+    let fmu = fmu()?;
+    // target/release/libkarman.{so,a} are now those of the fmu build: the C ABI is in both.
+    let lib = root.join("target/release");
+    let build = root.join("target/examples-c");
+    std::fs::create_dir_all(&build).map_err(|e| e.to_string())?;
+    let scene = root.join("fmu/resources/small.toml");
+    // C99 against the shared library.
+    let c_exe = build.join("karman_c_example");
+    run(Command::new("gcc")
+        .args([
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+            "-O2",
+        ])
+        .arg("-I")
+        .arg(root.join("include"))
+        .arg(root.join("examples/c/main.c"))
+        .arg("-o")
+        .arg(&c_exe)
+        .arg("-L")
+        .arg(&lib)
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .args(["-lkarman", "-lm"]))?;
+    run(Command::new(&c_exe).arg(&scene))?;
+    // C++17 against the static library.
+    let cpp_exe = build.join("karman_cpp_example");
+    run(Command::new("g++")
+        .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-O2"])
+        .arg("-I")
+        .arg(root.join("include"))
+        .arg("-I")
+        .arg(root.join("examples/cpp"))
+        .arg(root.join("examples/cpp/main.cpp"))
+        .arg("-o")
+        .arg(&cpp_exe)
+        .arg(lib.join("libkarman.a"))
+        .args(["-lpthread", "-ldl", "-lm"]))?;
+    run(Command::new(&cpp_exe).arg(&scene))?;
+    // Python: fmpy's validation and the tests of the FMU.
+    let venv = root.join("target/venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
+    }
+    run(Command::new(&python).args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--disable-pip-version-check",
+        "fmpy==0.3.32",
+        "numpy",
+        "pytest",
+    ]))?;
+    run(Command::new(venv.join("bin/fmpy"))
+        .arg("validate")
+        .arg(&fmu))?;
+    run(Command::new(&python)
+        .args(["-m", "pytest", "-q", "tests/python"])
+        .env("KARMAN_FMU", &fmu))?;
+    run(Command::new(&python)
+        .arg("examples/python/spring_cylinder.py")
+        .arg("--fmu")
+        .arg(&fmu)
+        .args(["--t-end", "0.3", "--out"])
+        .arg(build.join("spring_cylinder.png")))?;
     Ok(())
 }
