@@ -196,6 +196,19 @@ fn cosimulation_tests() -> Result<(), String> {
         .arg(lib.join("libkarman.a"))
         .args(["-lpthread", "-ldl", "-lm"]))?;
     run(Command::new(&cpp_exe).arg(&scene))?;
+    // The same examples through CMake, as a C/C++ project would build them.
+    ensure_cmake()?;
+    let cmake_build = root.join("target/examples-cmake");
+    run(Command::new("cmake")
+        .arg("-S")
+        .arg(root.join("examples"))
+        .arg("-B")
+        .arg(&cmake_build))?;
+    run(Command::new("cmake").arg("--build").arg(&cmake_build))?;
+    run(Command::new("ctest")
+        .arg("--test-dir")
+        .arg(&cmake_build)
+        .arg("--output-on-failure"))?;
     // Python: fmpy's validation and the tests of the FMU.
     let venv = root.join("target/venv");
     let python = venv.join("bin/python");
@@ -225,4 +238,19 @@ fn cosimulation_tests() -> Result<(), String> {
         .args(["--t-end", "0.3", "--out"])
         .arg(build.join("spring_cylinder.png")))?;
     Ok(())
+}
+
+/// cmake is not on every machine image: install it with apt-get (CI runs as root) if missing.
+fn ensure_cmake() -> Result<(), String> {
+    let present = Command::new("cmake")
+        .arg("--version")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if present {
+        return Ok(());
+    }
+    eprintln!("xtask: cmake not found, installing it with apt-get");
+    run(Command::new("apt-get").args(["update", "-qq"]))?;
+    run(Command::new("apt-get").args(["install", "-y", "-qq", "cmake"]))
 }
