@@ -11,7 +11,7 @@ use crate::output::csv::CsvWriter;
 use crate::output::summary::{StageSeconds, Summary};
 use crate::output::vtk::VtkSeries;
 use crate::scene::Scene;
-use crate::solver::{SimError, Simulation};
+use crate::solver::Simulation;
 use std::io;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -237,7 +237,6 @@ pub fn run_scene(
                 output_seconds += t0.elapsed().as_secs_f64();
                 on_step(&sim);
             }
-            Err(e @ SimError::Unstable { .. }) => outcome = Err(e.to_string()),
             Err(e) => outcome = Err(e.to_string()),
         }
     }

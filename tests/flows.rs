@@ -3,6 +3,28 @@
 use karman::particles::Kind;
 use karman::{Scene, Simulation};
 
+/// re100 on an 8 × 5 domain (≈ 3,900 particles): a cylinder run of a few seconds.
+fn small_cylinder() -> Scene {
+    Scene::load("re100")
+        .unwrap()
+        .with_overrides(&[
+            "domain.x_min=-3.0".into(),
+            "domain.x_max=5.0".into(),
+            "domain.y_min=-2.5".into(),
+            "domain.y_max=2.5".into(),
+            "probes=[{x=3.0, y=0.0}]".into(),
+        ])
+        .unwrap()
+}
+
+fn assert_bitwise_equal(a: &[karman::Force], b: &[karman::Force]) {
+    assert_eq!(a.len(), b.len());
+    for (a, b) in a.iter().zip(b) {
+        assert_eq!(a.fx.to_bits(), b.fx.to_bits());
+        assert_eq!(a.fy.to_bits(), b.fy.to_bits());
+    }
+}
+
 fn kinetic_energy(sim: &Simulation) -> f64 {
     let ps = sim.particles();
     (0..ps.len())
@@ -133,16 +155,7 @@ fn short_cylinder_run_is_stable_with_plausible_drag() {
 /// The same run with 1 and 2 threads gives bitwise-equal forces.
 #[test]
 fn forces_do_not_depend_on_the_thread_count() {
-    let scene = Scene::load("re100")
-        .unwrap()
-        .with_overrides(&[
-            "domain.x_min=-3.0".into(),
-            "domain.x_max=5.0".into(),
-            "domain.y_min=-2.5".into(),
-            "domain.y_max=2.5".into(),
-            "probes=[{x=3.0, y=0.0}]".into(),
-        ])
-        .unwrap();
+    let scene = small_cylinder();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -156,25 +169,13 @@ fn forces_do_not_depend_on_the_thread_count() {
         })
     };
     let (one, two) = (run(1), run(2));
-    for (a, b) in one.iter().zip(&two) {
-        assert_eq!(a.fx.to_bits(), b.fx.to_bits());
-        assert_eq!(a.fy.to_bits(), b.fy.to_bits());
-    }
+    assert_bitwise_equal(&one, &two);
 }
 
 /// A restored state replays the following steps bitwise (the step depends on the state only).
 #[test]
 fn restored_state_replays_bitwise() {
-    let scene = Scene::load("re100")
-        .unwrap()
-        .with_overrides(&[
-            "domain.x_min=-3.0".into(),
-            "domain.x_max=5.0".into(),
-            "domain.y_min=-2.5".into(),
-            "domain.y_max=2.5".into(),
-            "probes=[{x=3.0, y=0.0}]".into(),
-        ])
-        .unwrap();
+    let scene = small_cylinder();
     let mut sim = Simulation::new(&scene).unwrap();
     for _ in 0..7 {
         sim.step().unwrap();
@@ -184,8 +185,5 @@ fn restored_state_replays_bitwise() {
     let mut other = Simulation::new(&scene).unwrap();
     other.restore_state(&saved);
     let again: Vec<_> = (0..30).map(|_| other.step().unwrap().force).collect();
-    for (a, b) in first.iter().zip(&again) {
-        assert_eq!(a.fx.to_bits(), b.fx.to_bits());
-        assert_eq!(a.fy.to_bits(), b.fy.to_bits());
-    }
+    assert_bitwise_equal(&first, &again);
 }

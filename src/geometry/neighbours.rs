@@ -52,9 +52,8 @@ impl NeighbourList {
         bounds: GridBounds,
         periodicity: Periodicity,
     ) {
-        self.periodicity = periodicity;
         self.skin = skin;
-        self.build_grid(x, y, 2.0 * h_max + skin, bounds);
+        self.build_cells(x, y, 2.0 * h_max + skin, bounds, periodicity);
         if self.stride == 0 {
             self.stride = 32;
         }
@@ -96,7 +95,17 @@ impl NeighbourList {
         }
     }
 
-    fn build_grid(&mut self, x: &[f64], y: &[f64], cell: f64, b: GridBounds) {
+    /// Only the cell grid (no neighbour lists): cells at least `cell` wide, for point queries
+    /// with [`Self::for_each_candidate`] within that distance.
+    pub fn build_cells(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        cell: f64,
+        b: GridBounds,
+        periodicity: Periodicity,
+    ) {
+        self.periodicity = periodicity;
         let p = self.periodicity;
         let axis = |min: f64, max: f64, period: f64| -> (f64, f64, usize) {
             if period > 0.0 {

@@ -2,6 +2,7 @@
 //! (blue clockwise, red counter-clockwise), the cylinder in grey, axes in cylinder diameters.
 //! The field is the Shepard interpolation of the particles' vorticity on the pixel grid.
 
+use crate::geometry::NeighbourList;
 use crate::kernel::WendlandC2;
 use crate::particles::Kind;
 use crate::solver::Simulation;
@@ -26,73 +27,35 @@ fn diverging(s: f64) -> RGBColor {
     RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
 }
 
-/// Interpolated vorticity on a grid of cells (binning of the fluid particles by 2h).
+/// Interpolated vorticity at points, from the cell grid of the particles.
 struct Field<'a> {
     sim: &'a Simulation,
-    x0: f64,
-    y0: f64,
-    cell: f64,
-    nx: usize,
-    ny: usize,
-    bins: Vec<Vec<u32>>,
+    grid: NeighbourList,
 }
 
 impl<'a> Field<'a> {
     fn new(sim: &'a Simulation) -> Self {
-        let b = sim.layout().bounds;
-        let cell = 2.0 * sim.parameters().h_max;
-        let nx = ((b.x_max - b.x_min) / cell).ceil() as usize + 1;
-        let ny = ((b.y_max - b.y_min) / cell).ceil() as usize + 1;
-        let mut bins = vec![Vec::new(); nx * ny];
         let ps = sim.particles();
-        for i in 0..ps.len() {
-            if ps.kind[i] != Kind::Fluid {
-                continue;
-            }
-            let cx = (((ps.x[i] - b.x_min) / cell).floor().max(0.0) as usize).min(nx - 1);
-            let cy = (((ps.y[i] - b.y_min) / cell).floor().max(0.0) as usize).min(ny - 1);
-            bins[cy * nx + cx].push(i as u32);
-        }
-        Field {
-            sim,
-            x0: b.x_min,
-            y0: b.y_min,
-            cell,
-            nx,
-            ny,
-            bins,
-        }
+        let mut grid = NeighbourList::default();
+        let cell = 2.0 * sim.parameters().h_max;
+        grid.build_cells(&ps.x, &ps.y, cell, sim.layout().bounds, sim.periodicity());
+        Field { sim, grid }
     }
 
     fn vorticity(&self, x: f64, y: f64) -> Option<f64> {
         let ps = self.sim.particles();
         let per = self.sim.periodicity();
-        let cx = ((x - self.x0) / self.cell).floor() as i64;
-        let cy = ((y - self.y0) / self.cell).floor() as i64;
         let (mut sw, mut so) = (0.0, 0.0);
-        for oy in -1..=1 {
-            let mut ky = cy + oy;
-            if per.period_y > 0.0 {
-                ky = ky.rem_euclid(self.ny as i64);
+        self.grid.for_each_candidate(x, y, |j| {
+            if ps.kind[j] != Kind::Fluid {
+                return;
             }
-            for ox in -1..=1 {
-                let mut kx = cx + ox;
-                if per.period_x > 0.0 {
-                    kx = kx.rem_euclid(self.nx as i64);
-                }
-                if kx < 0 || ky < 0 || kx >= self.nx as i64 || ky >= self.ny as i64 {
-                    continue;
-                }
-                for &j in &self.bins[ky as usize * self.nx + kx as usize] {
-                    let j = j as usize;
-                    let (dx, dy) = per.delta(x, y, ps.x[j], ps.y[j]);
-                    let r = (dx * dx + dy * dy).sqrt();
-                    let w = WendlandC2::w(r, ps.h[j]) * ps.mass[j] / ps.rho[j];
-                    sw += w;
-                    so += w * ps.vorticity[j];
-                }
-            }
-        }
+            let (dx, dy) = per.delta(x, y, ps.x[j], ps.y[j]);
+            let r = (dx * dx + dy * dy).sqrt();
+            let w = WendlandC2::w(r, ps.h[j]) * ps.mass[j] / ps.rho[j];
+            sw += w;
+            so += w * ps.vorticity[j];
+        });
         (sw > 1e-3 * sw.max(1.0)).then(|| so / sw)
     }
 }
