@@ -16,6 +16,7 @@ pub mod ffi;
 pub mod fmi2;
 pub mod geometry;
 pub mod kernel;
+pub mod multiresolution;
 pub mod output;
 pub mod particles;
 pub mod run;

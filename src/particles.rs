@@ -46,6 +46,11 @@ macro_rules! particle_fields {
                 Particle { $( $name: self.$name[i], )* }
             }
 
+            /// Overwrite particle `i`.
+            pub fn set(&mut self, i: usize, p: Particle) {
+                $( self.$name[i] = p.$name; )*
+            }
+
             /// Keep the particles whose `keep` flag is set, in their order.
             pub fn retain(&mut self, keep: &[bool]) {
                 $( retain_by_mask(&mut self.$name, keep); )*
@@ -88,6 +93,16 @@ particle_fields! {
     /// Pressure acceleration of the last step: warm start of the density relaxation.
     apx: f64,
     apy: f64,
+    /// Resolution level: 0 finest, one more per buffer outward (multi-resolution scenes).
+    level: u8,
+    /// Id of the split/merge pair this particle belongs to; 0 = a free particle.
+    pair: u32,
+    /// The pair was made by a split (true) or for a merge (false).
+    pair_from_split: bool,
+    /// The pair's separation at the buffer's fine side: separation = span · ε / l.
+    pair_span: f64,
+    /// The pair's angular velocity (both members carry it).
+    spin: f64,
 }
 
 fn retain_by_mask<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {

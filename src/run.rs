@@ -379,8 +379,10 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
             viscosity: st_times.viscosity.as_secs_f64(),
             relaxation: st_times.relaxation.as_secs_f64(),
             shifting: st_times.shifting.as_secs_f64(),
+            split_merge: st_times.split_merge.as_secs_f64(),
             open_boundaries: st_times.open_boundaries.as_secs_f64(),
             output: 0.0,
         },
+        buffers: (!sim.regions().is_empty()).then_some(totals.buffers),
     }
 }

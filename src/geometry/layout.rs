@@ -6,6 +6,8 @@
 
 use super::neighbours::GridBounds;
 use super::Periodicity;
+use crate::multiresolution::split_merge::split;
+use crate::multiresolution::{Regions, Zone};
 use crate::particles::{Kind, Particle, Particles};
 use crate::scene::{Scene, XBoundary, YBoundary};
 use std::f64::consts::PI;
@@ -28,27 +30,46 @@ pub fn layers_for_support(h: f64, spacing: f64) -> usize {
     ((2.0 * h / spacing) - 1e-9).ceil() as usize
 }
 
-pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
+/// The initial particles and the layout. With buffers, each resolution level fills its region
+/// with its own lattice (aligned to the domain, so that it is periodic), and each buffer is
+/// filled with its coarse level's lattice split into pairs (as if every particle had just
+/// entered). Strips and channel walls continue the outermost level's lattice.
+/// Returns the particles, the layout and the number of pairs made.
+pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout, u32) {
     let dom = &scene.domain;
-    let d = scene.particles.spacing;
-    let h = scene.smoothing_length();
     let rho0 = scene.fluid.density;
-    let nx = (dom.width() / d).round().max(1.0) as usize;
-    let ny = (dom.height() / d).round().max(1.0) as usize;
-    let dx = dom.width() / nx as f64;
-    let dy = dom.height() / ny as f64;
-    let n_strip = layers_for_support(h, dx.min(dy));
-    let strip_depth = n_strip as f64 * dx;
-    let n_wall = layers_for_support(h, dy).max(3);
-    let mass = rho0 * dx * dy;
-    let lattice = |kind, x, y| Particle {
+    let h_factor = scene.particles.h_factor;
+    let regions = Regions::from_scene(scene);
+    let periodicity = Periodicity {
+        x_min: dom.x_min,
+        period_x: if dom.x_boundary == XBoundary::Periodic {
+            dom.width()
+        } else {
+            0.0
+        },
+        y_min: dom.y_min,
+        period_y: if dom.y_boundary == YBoundary::Periodic {
+            dom.height()
+        } else {
+            0.0
+        },
+    };
+    // Lattice of one level: spacing adjusted so that the domain holds whole rows and columns.
+    let lattice_of = |level: usize| {
+        let d = scene.level_diameter(level);
+        let nx = (dom.width() / d).round().max(1.0) as usize;
+        let ny = (dom.height() / d).round().max(1.0) as usize;
+        (d, nx, ny, dom.width() / nx as f64, dom.height() / ny as f64)
+    };
+    let site = |kind, x, y, level: usize, d: f64, mass: f64| Particle {
         kind,
         x,
         y,
         mass,
         diameter: d,
-        h,
+        h: h_factor * d,
         rho: rho0,
+        level: level as u8,
         ..Default::default()
     };
 
@@ -57,18 +78,89 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
         scene.cylinder.as_ref().is_some_and(|c| {
             let r = ((x - c.center[0]).powi(2) + (y - c.center[1]).powi(2)).sqrt();
             // Fluid centres stay a little off the surface: the outermost wall ring is at R − d/2.
-            r < 0.5 * c.diameter + 0.4 * d
+            r < 0.5 * c.diameter + 0.4 * scene.particles.spacing
         })
     };
-    for j in 0..ny {
-        let y = dom.y_min + (j as f64 + 0.5) * dy;
-        for i in 0..nx {
-            let x = dom.x_min + (i as f64 + 0.5) * dx;
-            if !inside_cylinder(x, y) {
-                ps.push(lattice(Kind::Fluid, x, y));
+    // Buffer k is filled with the coarse lattice (level k + 1) split into pairs, as far as a
+    // coarse cell fits (ε ≤ l − d_L/2); the fine lattice (level k) fills the rest up to the
+    // pairs, keeping one mean diameter from them, so that the two lattices neither overlap
+    // (a density spike) nor leave a gap wider than a lattice row.
+    let pair_site = |k: usize, x: f64, y: f64| match regions.zone(x, y) {
+        Zone::Buffer { k: kb, eps } if kb == k => {
+            eps <= regions.buffers[k].width - 0.5 * regions.buffers[k].coarse_diameter
+        }
+        _ => false,
+    };
+    let clear_of_pairs = |k: usize, x: f64, y: f64, d: f64| -> bool {
+        let (dc, nxc, nyc, dxc, dyc) = lattice_of(k + 1);
+        let keep_off = 0.5 * (dc + d) * 0.7;
+        let (ic, jc) = (
+            ((x - dom.x_min) / dxc - 0.5).round() as i64,
+            ((y - dom.y_min) / dyc - 0.5).round() as i64,
+        );
+        for di in -2..=2 {
+            for dj in -2..=2 {
+                let (i, j) = (ic + di, (jc + dj).rem_euclid(nyc as i64));
+                if i < 0 || i >= nxc as i64 {
+                    continue;
+                }
+                let xc = dom.x_min + (i as f64 + 0.5) * dxc;
+                let yc = dom.y_min + (j as f64 + 0.5) * dyc;
+                let (ddx, ddy) = periodicity.delta(x, y, xc, yc);
+                if ddx.hypot(ddy) < keep_off && pair_site(k, xc, yc) {
+                    return false;
+                }
+            }
+        }
+        true
+    };
+    let mut pairs = 0u32;
+    for level in 0..=regions.buffers.len() {
+        let (d, nx, ny, dx, dy) = lattice_of(level);
+        for j in 0..ny {
+            let y = dom.y_min + (j as f64 + 0.5) * dy;
+            for i in 0..nx {
+                let x = dom.x_min + (i as f64 + 0.5) * dx;
+                if inside_cylinder(x, y) {
+                    continue;
+                }
+                let p = site(Kind::Fluid, x, y, level, d, rho0 * dx * dy);
+                // Depth into the buffer whose fine side this level is.
+                let fine_side = regions.buffers.get(level).map(|b| (b, b.eps(x, y)));
+                match regions.zone(x, y) {
+                    Zone::Level(k) if k == level => {
+                        let near_pairs =
+                            fine_side.is_some_and(|(b, e)| e < b.width + b.coarse_diameter);
+                        if !near_pairs || clear_of_pairs(level, x, y, d) {
+                            ps.push(p);
+                        }
+                    }
+                    Zone::Buffer { k, eps } if k == level => {
+                        let b = &regions.buffers[k];
+                        if eps > b.width - b.coarse_diameter && clear_of_pairs(level, x, y, d) {
+                            ps.push(p); // a free fine particle, paired by the first step
+                        }
+                    }
+                    Zone::Buffer { k, eps } if k + 1 == level && pair_site(k, x, y) => {
+                        pairs += 1;
+                        let b = &regions.buffers[k];
+                        for m in split(&p, b, k as u8, eps, pairs, h_factor, periodicity) {
+                            ps.push(m);
+                        }
+                    }
+                    _ => {}
+                }
             }
         }
     }
+    let outer = regions.buffers.len();
+    let (d, _, ny, dx, dy) = lattice_of(outer);
+    let h = h_factor * d;
+    let n_strip = layers_for_support(h, dx.min(dy));
+    let strip_depth = n_strip as f64 * dx;
+    let n_wall = layers_for_support(h, dy).max(3);
+    let mass = rho0 * dx * dy;
+    let lattice = |kind, x, y| site(kind, x, y, outer, d, mass);
     // Inflow and outflow strips continue the lattice beyond the x ends.
     let (x_lo, x_hi) = if dom.x_boundary == XBoundary::InflowOutflow {
         for k in 0..n_strip {
@@ -100,6 +192,8 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
     // Cylinder: concentric rings of wall particles at R − (k + ½) d, each particle carrying the
     // mass of its ring segment.
     if let Some(c) = &scene.cylinder {
+        let d = scene.particles.spacing;
+        let lattice = |kind, x, y| site(kind, x, y, 0, d, rho0 * d * d);
         let radius = 0.5 * c.diameter;
         for k in 0..c.wall_layers {
             let r = radius - (k as f64 + 0.5) * d;
@@ -127,20 +221,6 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
             }
         }
     }
-    let periodicity = Periodicity {
-        x_min: dom.x_min,
-        period_x: if dom.x_boundary == XBoundary::Periodic {
-            dom.width()
-        } else {
-            0.0
-        },
-        y_min: dom.y_min,
-        period_y: if dom.y_boundary == YBoundary::Periodic {
-            dom.height()
-        } else {
-            0.0
-        },
-    };
     let layout = Layout {
         dx,
         dy,
@@ -153,7 +233,7 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout) {
         },
         periodicity,
     };
-    (ps, layout)
+    (ps, layout, pairs)
 }
 
 #[cfg(test)]
@@ -163,7 +243,7 @@ mod tests {
     #[test]
     fn seed_single_has_the_papers_particle_count() {
         let scene = Scene::load("seed-single").unwrap();
-        let (ps, layout) = build_initial_particles(&scene);
+        let (ps, layout, _) = build_initial_particles(&scene);
         let fluid = ps.count(Kind::Fluid);
         // The paper: 29,700 fine particles; ±5 %.
         assert!((fluid as f64 - 29_700.0).abs() < 0.05 * 29_700.0, "{fluid}");
@@ -176,7 +256,7 @@ mod tests {
     #[test]
     fn channel_walls_cover_one_support() {
         let scene = Scene::load("poiseuille").unwrap();
-        let (ps, layout) = build_initial_particles(&scene);
+        let (ps, layout, _) = build_initial_particles(&scene);
         assert_eq!(ps.count(Kind::Fluid), 400);
         assert!(layout.bounds.y_min <= -2.0 * scene.smoothing_length());
         assert_eq!(ps.count(Kind::Inlet), 0);

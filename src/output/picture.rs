@@ -4,6 +4,7 @@
 
 use crate::geometry::NeighbourList;
 use crate::kernel::WendlandC2;
+use crate::multiresolution::RoundedRect;
 use crate::particles::Kind;
 use crate::solver::Simulation;
 use plotters::prelude::*;
@@ -131,6 +132,25 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
             r_px,
             ShapeStyle::from(&RGBColor(90, 90, 90)).filled(),
         ))?;
+    }
+    // Buffers, dotted like the seed's Fig. 3(b): the outer outline and the fine side.
+    for b in &sim.regions().buffers {
+        let o = b.outline;
+        let l = b.width;
+        let fine_side = RoundedRect {
+            x_min: o.x_min + l,
+            x_max: o.x_max - l,
+            y_min: o.y_min + l,
+            y_max: o.y_max - l,
+            corner_radius: (o.corner_radius - l).max(0.0),
+        };
+        for rect in [o, fine_side] {
+            let perimeter = 2.0 * (rect.x_max - rect.x_min + rect.y_max - rect.y_min);
+            let dots = (perimeter * ppu / 8.0) as usize;
+            for [x, y] in rect.outline(dots) {
+                area.draw(&Circle::new((x, y), 1, ShapeStyle::from(&BLACK).filled()))?;
+            }
+        }
     }
     // Colour bar.
     let bar = bar.margin(40, 40, 10, 40);

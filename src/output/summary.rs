@@ -1,5 +1,6 @@
 //! `summary.json`: the figures of a run. Values that could not be measured are `null`, never NaN.
 
+use crate::multiresolution::BufferTotals;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -40,6 +41,9 @@ pub struct Summary {
     pub dt_mean: f64,
     pub vtk_frames: usize,
     pub stage_seconds: StageSeconds,
+    /// Splits, merges and the counts of the buffers' rules (multi-resolution scenes only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub buffers: Option<BufferTotals>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -49,6 +53,8 @@ pub struct StageSeconds {
     pub viscosity: f64,
     pub relaxation: f64,
     pub shifting: f64,
+    /// Rigid pair motion, split and merge (0 without buffers).
+    pub split_merge: f64,
     pub open_boundaries: f64,
     pub output: f64,
 }

@@ -11,12 +11,15 @@ use vtkio::model::{
 };
 
 /// Write one frame of the particles (fluid, walls and strips; the field `kind` tells them apart:
-/// 0 fluid, 1 wall, 2 inlet, 3 outlet).
+/// 0 fluid, 1 wall, 2 inlet, 3 outlet). `level` is the resolution level (0 finest), `pair` the
+/// id of a particle's split/merge pair (0 = free), `diameter` its current diameter.
 pub fn write_frame(path: &Path, ps: &Particles, time: f64) -> io::Result<()> {
     let n = ps.len();
     let points: Vec<f64> = (0..n).flat_map(|i| [ps.x[i], ps.y[i], 0.0]).collect();
     let velocity: Vec<f64> = (0..n).flat_map(|i| [ps.vx[i], ps.vy[i], 0.0]).collect();
     let kind: Vec<i32> = ps.kind.iter().map(|&k| k as i32).collect();
+    let level: Vec<i32> = ps.level.iter().map(|&l| l as i32).collect();
+    let pair: Vec<i32> = ps.pair.iter().map(|&p| p as i32).collect();
     let scalar = |name: &str, v: &[f64]| Attribute::scalars(name, 1).with_data(v.to_vec());
     let cells = Cells {
         cell_verts: VertexNumbers::XML {
@@ -42,6 +45,8 @@ pub fn write_frame(path: &Path, ps: &Particles, time: f64) -> io::Result<()> {
                     scalar("mass", &ps.mass),
                     scalar("diameter", &ps.diameter),
                     Attribute::scalars("kind", 1).with_data(kind),
+                    Attribute::scalars("level", 1).with_data(level),
+                    Attribute::scalars("pair", 1).with_data(pair),
                 ],
                 cell: vec![],
             },

@@ -1,14 +1,15 @@
 //! Built-in scenes, kept as commented TOML so that `karman scene NAME` prints what is run.
 
 /// Names of the built-in scenes; the first is the default main job.
-pub const NAMES: &[&str] = &["seed-single", "re100", "taylor-green", "poiseuille"];
+pub const NAMES: &[&str] = &["seed", "seed-single", "re100", "taylor-green", "poiseuille"];
 
 /// The default scene (the seed's case).
-pub const DEFAULT: &str = "seed-single";
+pub const DEFAULT: &str = "seed";
 
 /// TOML text of a built-in scene.
 pub fn text(name: &str) -> Option<&'static str> {
     Some(match name {
+        "seed" => SEED,
         "seed-single" => SEED_SINGLE,
         "re100" => RE100,
         "taylor-green" => TAYLOR_GREEN,
@@ -17,12 +18,10 @@ pub fn text(name: &str) -> Option<&'static str> {
     })
 }
 
-const SEED_SINGLE: &str = r#"# The seed's case (Izawa et al., section 2.3) with fine particles only:
-# a cylinder of diameter 1 in a uniform stream, Re = 1000, particles of diameter 0.1,
-# dt = 0.01, inflow/outflow in x, periodic in y, a 30 x 10 domain (300 D^2, about 29,900
-# fluid particles), the vorticity probe at (10, 0).
-name = "seed-single"
-
+/// Everything the seed's two cases share: the scene below the name, without regions.
+macro_rules! seed_case {
+    () => {
+        r#"
 [fluid]
 re = 1000.0
 
@@ -72,7 +71,40 @@ vorticity_range = 5.0
 
 [analysis]
 start = 40.0             # St, mean Cd and Cl amplitude from t = 40 on
-"#;
+"#
+    };
+}
+
+const SEED: &str = concat!(
+    r#"# The seed's case (Izawa et al., section 2.3) with two resolutions: particles of
+# diameter 0.1 near the cylinder, 0.1 * sqrt(2) outside, joined by a buffer 1 D wide whose
+# rectangle has corners rounded with radius 1 and in which particles split and merge. The
+# fine region is x in [-2, 6], y in [-2, 2] (2 D upstream, 6 D of wake, 2 D to each side);
+# the buffer's outer outline is x in [-3, 7], y in [-3, 3]. Otherwise exactly `seed-single`:
+# Re = 1000, dt = 0.01, a 30 x 10 domain periodic in y, the probe at (10, 0).
+name = "seed"
+"#,
+    seed_case!(),
+    r#"
+[[buffers]]
+x_min = -3.0
+x_max = 7.0
+y_min = -3.0
+y_max = 3.0
+width = 1.0              # l
+corner_radius = 1.0
+"#
+);
+
+const SEED_SINGLE: &str = concat!(
+    r#"# The seed's case (Izawa et al., section 2.3) with fine particles only:
+# a cylinder of diameter 1 in a uniform stream, Re = 1000, particles of diameter 0.1,
+# dt = 0.01, inflow/outflow in x, periodic in y, a 30 x 10 domain (300 D^2, about 29,900
+# fluid particles), the vorticity probe at (10, 0).
+name = "seed-single"
+"#,
+    seed_case!()
+);
 
 const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
 # mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12, which raises both a

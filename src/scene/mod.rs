@@ -66,6 +66,11 @@ pub struct Scene {
     pub time: Time,
     #[serde(default)]
     pub solver: Solver,
+    /// Multi-resolution: nested buffers around the cylinder, innermost first (empty = one
+    /// resolution). Inside the innermost buffer particles have diameter `particles.spacing`;
+    /// each buffer outward doubles the particle area (diameter × √2), since a split halves the mass.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub buffers: Vec<Buffer>,
     /// Point probes; each records vorticity, u, v, p every step.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub probes: Vec<Probe>,
@@ -155,6 +160,24 @@ pub struct Cylinder {
     /// Rings of wall particles inside the surface (at least 3, and at least one kernel support).
     #[serde(default = "default_wall_layers")]
     pub wall_layers: usize,
+}
+
+/// A buffer between two resolutions (the seed's §2.2): a band of width `width` inside a
+/// rectangle with rounded corners. The rectangle is the buffer's boundary with the coarser
+/// region; ε, the distance into the buffer, is measured from it (in the corners from the
+/// rounded arc); at ε = `width` the buffer meets the finer region.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Buffer {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+    /// Buffer width l.
+    pub width: f64,
+    /// Radius of the rounded corners of the outer rectangle.
+    #[serde(default = "one")]
+    pub corner_radius: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -410,9 +433,19 @@ impl Scene {
         Ok(scene)
     }
 
-    /// Kernel smoothing length of the scene's particles.
+    /// Kernel smoothing length of the scene's (finest) particles.
     pub fn smoothing_length(&self) -> f64 {
         self.particles.h_factor * self.particles.spacing
+    }
+
+    /// Particle diameter of resolution level k (0 = finest, one level per buffer outward).
+    pub fn level_diameter(&self, level: usize) -> f64 {
+        self.particles.spacing * std::f64::consts::SQRT_2.powi(level as i32)
+    }
+
+    /// Diameter of the particles outside every buffer (the inflow side of the domain).
+    pub fn outer_diameter(&self) -> f64 {
+        self.level_diameter(self.buffers.len())
     }
 
     /// Check every value once; the error names the key and says why.
@@ -594,6 +627,8 @@ impl Scene {
             }
         }
 
+        self.validate_buffers()?;
+
         positive("time.dt_max", self.time.dt_max)?;
         positive("time.t_end", self.time.t_end)?;
         positive("time.cfl", self.time.cfl)?;
@@ -683,6 +718,128 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// Buffers: each a proper band inside the domain, nested with a region of its own level
+    /// between neighbours, the cylinder inside the finest region.
+    fn validate_buffers(&self) -> Result<(), SceneError> {
+        use crate::multiresolution::RoundedRect;
+        let d = &self.domain;
+        let h_factor = self.particles.h_factor;
+        let mut inner: Option<RoundedRect> = None;
+        for (k, b) in self.buffers.iter().enumerate() {
+            let key = |f: &str| format!("buffers[{k}].{f}");
+            for (f, v) in [
+                ("x_min", b.x_min),
+                ("x_max", b.x_max),
+                ("y_min", b.y_min),
+                ("y_max", b.y_max),
+                ("width", b.width),
+                ("corner_radius", b.corner_radius),
+            ] {
+                if !v.is_finite() {
+                    return Err(SceneError::new(
+                        key(f),
+                        format!("must be a finite number, got {v}"),
+                    ));
+                }
+            }
+            if b.x_max <= b.x_min || b.y_max <= b.y_min {
+                return Err(SceneError::new(
+                    key("x_max"),
+                    "the buffer's rectangle must have x_max > x_min and y_max > y_min",
+                ));
+            }
+            let (w, h) = (b.x_max - b.x_min, b.y_max - b.y_min);
+            if b.width <= 0.0 {
+                return Err(SceneError::new(
+                    key("width"),
+                    format!("must be positive (l > 0), got {}", b.width),
+                ));
+            }
+            // A level's region must be at least one kernel support of its particles wide.
+            let fine_support = 2.0 * h_factor * self.level_diameter(k);
+            let coarse_support = 2.0 * h_factor * self.level_diameter(k + 1);
+            if 2.0 * b.width + fine_support > w.min(h) {
+                return Err(SceneError::new(
+                    key("width"),
+                    format!(
+                        "a buffer {} wide leaves no finer region (one kernel support, {fine_support:.3}, at least) inside a {w} × {h} rectangle",
+                        b.width
+                    ),
+                ));
+            }
+            if b.corner_radius < 0.0 || b.corner_radius > 0.5 * w.min(h) {
+                return Err(SceneError::new(
+                    key("corner_radius"),
+                    format!(
+                        "must be in [0, {}] (half the rectangle's shorter side), got {}",
+                        0.5 * w.min(h),
+                        b.corner_radius
+                    ),
+                ));
+            }
+            for (f, inside) in [
+                ("x_min", b.x_min - coarse_support >= d.x_min),
+                ("x_max", b.x_max + coarse_support <= d.x_max),
+                ("y_min", b.y_min - coarse_support >= d.y_min),
+                ("y_max", b.y_max + coarse_support <= d.y_max),
+            ] {
+                if !inside {
+                    return Err(SceneError::new(
+                        key(f),
+                        format!(
+                            "the buffer [{}, {}] × [{}, {}] must lie inside the domain with one kernel support of its coarse particles ({coarse_support:.3}) to spare",
+                            b.x_min, b.x_max, b.y_min, b.y_max
+                        ),
+                    ));
+                }
+            }
+            let outline = RoundedRect {
+                x_min: b.x_min,
+                x_max: b.x_max,
+                y_min: b.y_min,
+                y_max: b.y_max,
+                corner_radius: b.corner_radius,
+            };
+            if let Some(prev) = inner {
+                // The previous (finer) buffer's rectangle lies in this buffer's fine side, with
+                // one kernel support of level k in between.
+                let corners = [
+                    (prev.x_min, prev.y_min),
+                    (prev.x_min, prev.y_max),
+                    (prev.x_max, prev.y_min),
+                    (prev.x_max, prev.y_max),
+                ];
+                if corners
+                    .iter()
+                    .any(|&(x, y)| outline.depth(x, y) < b.width + fine_support)
+                {
+                    return Err(SceneError::new(
+                        key("x_min"),
+                        format!(
+                            "buffers[{}] must lie inside this buffer's fine side with one kernel support ({fine_support:.3}) to spare: buffers are listed innermost first",
+                            k - 1
+                        ),
+                    ));
+                }
+            } else if let Some(c) = &self.cylinder {
+                let r = 0.5 * c.diameter;
+                let need = b.width + r + fine_support;
+                if outline.depth(c.center[0], c.center[1]) < need {
+                    return Err(SceneError::new(
+                        key("x_min"),
+                        format!(
+                            "the cylinder must lie in the finest region, one kernel support ({fine_support:.3}) from the buffer's fine side"
+                        ),
+                    ));
+                }
+            }
+            inner = Some(outline);
+        }
+        Ok(())
+    }
+}
+
 /// Turn a TOML/serde error into a scene error that names the key.
 fn toml_error(e: &toml::de::Error) -> SceneError {
     let msg = e.message().to_string();
@@ -749,5 +906,30 @@ mod tests {
             .with_overrides(&["probes=[{x=0.1, y=0.0}]".into()])
             .unwrap_err();
         assert_eq!(e.key, "probes[0]");
+    }
+
+    #[test]
+    fn buffers_are_validated_with_their_key() {
+        let seed = Scene::load("seed").unwrap();
+        let bad = |set: &str| seed.with_overrides(&[set.into()]).unwrap_err();
+        assert_eq!(bad("buffers[0].width=0").key, "buffers[0].width");
+        assert_eq!(bad("buffers[0].width=3.5").key, "buffers[0].width");
+        assert_eq!(bad("buffers[0].x_max=19.9").key, "buffers[0].x_max");
+        assert_eq!(
+            bad("buffers[0].corner_radius=-1").key,
+            "buffers[0].corner_radius"
+        );
+        // The cylinder must lie in the finest region.
+        let e = bad("cylinder.center=[-2.5, 0.0]");
+        assert_eq!(e.key, "buffers[0].x_min");
+        assert!(e.message.contains("cylinder"), "{e}");
+        // Nested buffers are listed innermost first, with room for a region between them.
+        let outer = "buffers=[{x_min=-3.0, x_max=7.0, y_min=-3.0, y_max=3.0, width=1.0}, \
+                     {x_min=-5.0, x_max=10.0, y_min=-4.45, y_max=4.45, width=1.0}]";
+        let nested = seed.with_overrides(&[outer.into()]).unwrap();
+        assert!((nested.outer_diameter() - 0.2).abs() < 1e-15);
+        let swapped = "buffers=[{x_min=-5.0, x_max=10.0, y_min=-4.45, y_max=4.45, width=1.0}, \
+                       {x_min=-3.0, x_max=7.0, y_min=-3.0, y_max=3.0, width=1.0}]";
+        assert_eq!(bad(swapped).key, "buffers[1].x_min");
     }
 }

@@ -114,7 +114,7 @@ mod tests {
     #[test]
     fn vorticity_of_solid_rotation_and_no_shift_on_a_lattice() {
         let scene = Scene::load("taylor-green").unwrap();
-        let (mut ps, layout) = build_initial_particles(&scene);
+        let (mut ps, layout, _) = build_initial_particles(&scene);
         let omega = 0.7;
         for i in 0..ps.len() {
             ps.vx[i] = -omega * (ps.y[i] - 0.5);

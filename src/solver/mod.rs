@@ -10,6 +10,9 @@ use crate::boundary::adami2012_walls::interaction_velocities;
 use crate::boundary::open_strips::{OpenStrips, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
 use crate::geometry::{build_initial_particles, Layout, NeighbourList, PairTable, Periodicity};
+use crate::multiresolution::rigid_pairs::{move_pair, PairMotion};
+use crate::multiresolution::split_merge::{self, pair_members, BufferExchange};
+use crate::multiresolution::{BufferTotals, Regions};
 use crate::particles::{Kind, Particles};
 use crate::scene::{InitialVelocity, Scene, SceneError, XBoundary};
 use serde::{Deserialize, Serialize};
@@ -63,6 +66,7 @@ pub struct StepReport {
     pub relaxation: Relaxation,
     pub force: Force,
     pub exchange: StripExchange,
+    pub buffers: BufferExchange,
 }
 
 /// Wall time spent in each stage of the step.
@@ -73,6 +77,8 @@ pub struct StageTimes {
     pub viscosity: Duration,
     pub relaxation: Duration,
     pub shifting: Duration,
+    /// Rigid pair motion plus split and merge (zero without buffers).
+    pub split_merge: Duration,
     pub open_boundaries: Duration,
     pub diagnostics: Duration,
 }
@@ -90,6 +96,8 @@ pub struct RunTotals {
     pub iterations: u64,
     pub max_density_error: f64,
     pub fluid_particle_steps: u64,
+    /// Splits, merges and the rules' counts of the multi-resolution buffers.
+    pub buffers: BufferTotals,
 }
 
 /// Scratch memory of the step: owned by the simulation, never part of its state.
@@ -126,6 +134,8 @@ pub(crate) struct Workspace {
     /// Shift (dx, dy) and velocity correction (du, dv) of each particle.
     pub shift: Vec<[f64; 4]>,
     pub vorticity: Vec<f64>,
+    /// Members of each split/merge pair (index pairs), found at the rigid-motion stage.
+    pub pair_members: Vec<[u32; 2]>,
 }
 
 /// The part of a simulation that evolves: enough to continue a run bitwise.
@@ -148,6 +158,8 @@ pub struct Simulation {
     periodicity: Periodicity,
     prototype_sum: f64,
     open: Option<OpenStrips>,
+    /// Buffers between resolutions; empty for a single-resolution scene (no split/merge stage).
+    regions: Regions,
     particles: Particles,
     time: f64,
     /// Target inflow (u, v), before the scene's start-up ramp.
@@ -168,7 +180,7 @@ impl Simulation {
     /// Build the particles and the stages the scene needs (validated first).
     pub fn new(scene: &Scene) -> Result<Simulation, SimError> {
         scene.validate()?;
-        let (mut particles, layout) = build_initial_particles(scene);
+        let (mut particles, layout, pairs) = build_initial_particles(scene);
         let h = scene.smoothing_length();
         let params = Parameters {
             rho0: scene.fluid.density,
@@ -179,7 +191,7 @@ impl Simulation {
             u_ref: scene.fluid.reference_velocity,
             l_ref: scene.fluid.reference_length,
             h_min: h,
-            h_max: h,
+            h_max: scene.particles.h_factor * scene.outer_diameter(),
         };
         let inflow = scene.inflow.as_ref().map_or([0.0; 2], |f| [f.u, f.v]);
         let open = (scene.domain.x_boundary == XBoundary::InflowOutflow).then(|| {
@@ -231,8 +243,13 @@ impl Simulation {
             frame_acceleration: [0.0; 2],
             totals: RunTotals {
                 mass_initial: particles.mass_of(Kind::Fluid),
+                buffers: BufferTotals {
+                    next_pair_id: pairs + 1,
+                    ..Default::default()
+                },
                 ..Default::default()
             },
+            regions: Regions::from_scene(scene),
             particles,
             last_force: Force::default(),
             last_max_acceleration: 0.0,
@@ -265,26 +282,33 @@ impl Simulation {
         let t3 = Instant::now();
         let relaxation = self.relax_density(dt);
         self.check_stability(&relaxation)?;
-        let force = self.commit_relaxed_state(dt);
         let t4 = Instant::now();
-        self.shift_particles(dt);
+        self.move_pairs_rigidly(dt);
         let t5 = Instant::now();
-        let exchange = self.exchange_open_boundaries();
+        let force = self.commit_relaxed_state(dt);
         let t6 = Instant::now();
+        self.shift_particles(dt);
+        let t7 = Instant::now();
+        let buffers = self.split_and_merge();
+        let t8 = Instant::now();
+        let exchange = self.exchange_open_boundaries();
+        let t9 = Instant::now();
         self.time += dt;
         self.record_totals(&relaxation, &exchange);
         let st = &mut self.stage_times;
         st.neighbours += t1 - t0;
         st.walls += t2 - t1;
         st.viscosity += t3 - t2;
-        st.relaxation += t4 - t3;
-        st.shifting += t5 - t4;
-        st.open_boundaries += t6 - t5;
+        st.relaxation += (t4 - t3) + (t6 - t5);
+        st.split_merge += (t5 - t4) + (t8 - t7);
+        st.shifting += t7 - t6;
+        st.open_boundaries += t9 - t8;
         Ok(StepReport {
             dt,
             relaxation,
             force,
             exchange,
+            buffers,
         })
     }
 
@@ -421,6 +445,67 @@ impl Simulation {
         Ok(())
     }
 
+    /// The seed's §2.2: each pair in a buffer moves as one rigid body (translation and rotation)
+    /// instead of as two free particles; its separation and diameter follow its depth ε.
+    fn move_pairs_rigidly(&mut self, dt: f64) {
+        if self.regions.is_empty() {
+            return;
+        }
+        let (pairs, _) = pair_members(&self.particles);
+        let ws = &mut self.workspace;
+        let ps = &mut self.particles;
+        let mut motion = PairMotion {
+            x: &ps.x,
+            y: &ps.y,
+            mass: &ps.mass,
+            spin: &ps.spin,
+            span: &ps.pair_span,
+            xs: &mut ws.xs,
+            ys: &mut ws.ys,
+            vxs: &mut ws.vxs,
+            vys: &mut ws.vys,
+        };
+        let mut spins = Vec::with_capacity(pairs.len());
+        for &[a, b] in &pairs {
+            let (a, b) = (a as usize, b as usize);
+            let zone = &self.regions.buffers[ps.level[a] as usize];
+            let per = self.periodicity;
+            spins.push(move_pair(
+                &mut motion,
+                a,
+                b,
+                zone,
+                self.params.rho0,
+                dt,
+                per,
+            ));
+        }
+        for (&[a, b], spin) in pairs.iter().zip(spins) {
+            ps.spin[a as usize] = spin;
+            ps.spin[b as usize] = spin;
+        }
+        ws.pair_members = pairs;
+    }
+
+    /// The seed's §2.2: split coarse particles entering a buffer, release pairs at its fine
+    /// side, pair fine particles in it, merge pairs at its coarse side.
+    fn split_and_merge(&mut self) -> BufferExchange {
+        if self.regions.is_empty() {
+            return BufferExchange::default();
+        }
+        let ctx = split_merge::Context {
+            regions: &self.regions,
+            h_factor: self.scene.particles.h_factor,
+            periodicity: self.periodicity,
+        };
+        split_merge::exchange(
+            &mut self.particles,
+            &self.workspace.neighbours,
+            ctx,
+            &mut self.totals.buffers,
+        )
+    }
+
     /// Write the relaxed end-of-step state into the particles; returns the force on the cylinder.
     fn commit_relaxed_state(&mut self, dt: f64) -> Force {
         let ws = &self.workspace;
@@ -475,6 +560,14 @@ impl Simulation {
             reference_speed: self.params.u_ref,
         };
         lind2012_shifting::vorticity_and_shift(&mut self.workspace, &self.particles, s);
+        // A pair shifts as one body: both members take the mean of their shifts.
+        for &[a, b] in &self.workspace.pair_members {
+            let (a, b) = (a as usize, b as usize);
+            let shift = &mut self.workspace.shift;
+            let mean: [f64; 4] = std::array::from_fn(|c| 0.5 * (shift[a][c] + shift[b][c]));
+            shift[a] = mean;
+            shift[b] = mean;
+        }
         let ps = &mut self.particles;
         let ws = &self.workspace;
         for i in 0..ps.len() {
@@ -666,6 +759,11 @@ impl Simulation {
 
     pub(crate) fn layout(&self) -> &Layout {
         &self.layout
+    }
+
+    /// The buffers between resolutions (empty for a single-resolution scene).
+    pub fn regions(&self) -> &Regions {
+        &self.regions
     }
 
     fn max_speed(&self) -> f64 {

@@ -1,0 +1,373 @@
+//! The multi-resolution buffer (the seed's §2.2): split and merge on flows with known answers.
+
+use karman::particles::Kind;
+use karman::{Scene, Simulation};
+use std::f64::consts::PI;
+
+/// A uniform stream (Re = 100, no cylinder) through a buffer: coarse particles enter it on the
+/// upstream side and split, fine particles leave it downstream and merge. 8 × 4 D, d_s = 0.1.
+fn stream_through_buffer(extra: &str) -> Scene {
+    stream(&format!("{BUFFER}\n{extra}"))
+}
+
+const BUFFER: &str = r#"
+[[buffers]]
+x_min = -1.8
+x_max = 2.5
+y_min = -1.5
+y_max = 1.5
+width = 0.6
+corner_radius = 0.5
+"#;
+
+fn stream(extra: &str) -> Scene {
+    stream_of_height(4.0, extra)
+}
+
+fn stream_of_height(height: f64, extra: &str) -> Scene {
+    let half = 0.5 * height;
+    Scene::from_toml(&format!(
+        r#"
+name = "buffer-stream"
+[fluid]
+re = 100.0
+[domain]
+x_min = -5.0
+x_max = 4.5
+y_min = -{half}
+y_max = {half}
+x_boundary = "inflow-outflow"
+y_boundary = "periodic"
+[particles]
+spacing = 0.1
+[inflow]
+u = 1.0
+[initial]
+velocity = "inflow"
+[time]
+dt_max = 0.01
+t_end = 3.0
+{extra}
+"#
+    ))
+    .unwrap()
+}
+
+/// Largest and rms |v − (1, 0)| over the fluid.
+fn deviation_from_stream(sim: &Simulation) -> (f64, f64) {
+    let ps = sim.particles();
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0.0);
+    for i in (0..ps.len()).filter(|&i| ps.kind[i] == Kind::Fluid) {
+        let d = (ps.vx[i] - 1.0).hypot(ps.vy[i]);
+        max = max.max(d);
+        sum += d * d;
+        n += 1.0;
+    }
+    (max, (sum / n).sqrt())
+}
+
+/// The stream stays uniform through the buffer while particles split and merge: every step's
+/// velocity deviation and density error stay small, and mass is booked exactly. Measured
+/// (t ∈ [1, 3]): max |v − U| 0.046, rms 0.012, max density error 0.039.
+#[test]
+fn uniform_stream_stays_uniform_through_a_buffer() {
+    let scene = stream_through_buffer("");
+    let mut sim = Simulation::new(&scene).unwrap();
+    let (mut worst_v, mut worst_rms, mut worst_rho) = (0.0f64, 0.0f64, 0.0f64);
+    while sim.time() < 3.0 - 1e-9 {
+        let r = sim.step().unwrap();
+        // The first second washes out the stitched initial lattices (8 % at t = 0.2).
+        if sim.time() > 1.0 {
+            let (max, rms) = deviation_from_stream(&sim);
+            worst_v = worst_v.max(max);
+            worst_rms = worst_rms.max(rms);
+            worst_rho = worst_rho.max(r.relaxation.max_error);
+        }
+    }
+    let b = &sim.totals().buffers;
+    eprintln!(
+        "uniform stream, t ∈ [1, 3]: max |v − U| {worst_v:.4}, rms {worst_rms:.4}, max density error {worst_rho:.4}, {b:?}"
+    );
+    assert!(
+        b.splits > 100 && b.merges > 100 && b.released > 50 && b.paired > 50,
+        "{b:?}"
+    );
+    assert!(worst_v < 0.06, "velocity deviation {worst_v}");
+    assert!(worst_rms < 0.015, "rms velocity deviation {worst_rms}");
+    assert!(worst_rho < 0.05, "density error {worst_rho}");
+    let t = sim.totals();
+    let books = t.mass_initial + t.mass_in - t.mass_out;
+    assert!(
+        (sim.fluid_mass() - books).abs() < 1e-9 * books,
+        "{} vs {books}",
+        sim.fluid_mass()
+    );
+}
+
+/// Lamb–Oseen vortex (Γ = 1, core radius 0.3) at (−3.3, 0), carried by the stream; 1.7 D from
+/// the inlet, whose uniform velocity would otherwise cut into its far field.
+fn add_vortex(sim: &mut Simulation) {
+    let (gamma, rc, x0) = (1.0, 0.3, -3.3);
+    let ps = sim.particles_mut();
+    for i in 0..ps.len() {
+        if ps.kind[i] != Kind::Fluid {
+            continue;
+        }
+        let (dx, dy) = (ps.x[i] - x0, ps.y[i]);
+        let r2 = dx * dx + dy * dy;
+        if r2 > 0.0 {
+            let u_theta = gamma / (2.0 * PI * r2.sqrt()) * (1.0 - (-r2 / (rc * rc)).exp());
+            let r = r2.sqrt();
+            ps.vx[i] += -u_theta * dy / r;
+            ps.vy[i] += u_theta * dx / r;
+        }
+    }
+}
+
+/// Circulation Σ V ω within radius R of the vortex, whose centre is found as the vorticity
+/// centroid near where the stream has carried it.
+fn circulation(sim: &Simulation, radius: f64) -> (f64, [f64; 2]) {
+    let ps = sim.particles();
+    let mut c = [-3.3 + sim.time(), 0.0];
+    let mut gamma = 0.0;
+    for _ in 0..3 {
+        let (mut g, mut gx, mut gy) = (0.0, 0.0, 0.0);
+        for i in 0..ps.len() {
+            let (dx, dy) = (ps.x[i] - c[0], ps.y[i] - c[1]);
+            if ps.kind[i] == Kind::Fluid && dx * dx + dy * dy < radius * radius {
+                let w = ps.mass[i] / ps.rho[i] * ps.vorticity[i];
+                g += w;
+                if ps.vorticity[i] > 0.0 {
+                    gx += w * ps.x[i];
+                    gy += w * ps.y[i];
+                }
+            }
+        }
+        gamma = g;
+        let wsum: f64 = (0..ps.len())
+            .filter(|&i| {
+                let (dx, dy) = (ps.x[i] - c[0], ps.y[i] - c[1]);
+                ps.kind[i] == Kind::Fluid
+                    && ps.vorticity[i] > 0.0
+                    && dx * dx + dy * dy < radius * radius
+            })
+            .map(|i| ps.mass[i] / ps.rho[i] * ps.vorticity[i])
+            .sum();
+        if wsum > 0.0 {
+            c = [gx / wsum, gy / wsum];
+        }
+    }
+    (gamma, c)
+}
+
+/// Circulation of the vortex at t = 0.5, 1, …, 6.5 (it crosses the upstream buffer near t = 1.8
+/// and the downstream one near t = 5.5), and the largest deviation of a pair's separation from
+/// its rule, and the spin of pairs in the vortex core against half the local vorticity.
+fn advect_vortex(scene: &Scene) -> (Vec<f64>, f64, Vec<(f64, f64)>) {
+    let mut sim = Simulation::new(scene).unwrap();
+    add_vortex(&mut sim);
+    let mut gammas = Vec::new();
+    let mut worst_separation = 0.0f64;
+    let mut spins = Vec::new();
+    let mut next = 0.5;
+    while sim.time() < 6.5 - 1e-9 {
+        let known = sim.totals().buffers.next_pair_id;
+        sim.step().unwrap();
+        let ps = sim.particles();
+        let regions = sim.regions();
+        let (gamma, c) = circulation(&sim, 0.9);
+        for [a, b] in karman::multiresolution::split_merge::pair_members(ps).0 {
+            let (a, b) = (a as usize, b as usize);
+            if ps.pair[a] >= known {
+                continue; // formed in this step: shaped by the next step's rigid motion
+            }
+            let zone = &regions.buffers[ps.level[a] as usize];
+            let (cx, cy) = (0.5 * (ps.x[a] + ps.x[b]), 0.5 * (ps.y[a] + ps.y[b]));
+            let rule = ps.pair_span[a] * (zone.eps(cx, cy) / zone.width).clamp(0.0, 1.0);
+            let s = (ps.x[b] - ps.x[a]).hypot(ps.y[b] - ps.y[a]);
+            worst_separation = worst_separation.max((s - rule).abs() / zone.fine_diameter);
+            if (cx - c[0]).hypot(cy - c[1]) < 0.2 {
+                spins.push((ps.spin[a], 0.25 * (ps.vorticity[a] + ps.vorticity[b])));
+            }
+        }
+        if sim.time() >= next - 1e-9 {
+            gammas.push(gamma);
+            next += 0.5;
+        }
+    }
+    (gammas, worst_separation, spins)
+}
+
+/// A vortex advected through the buffer twice (coarse → fine → coarse) keeps its circulation
+/// within 3 % of the same vortex on fine particles everywhere; the pairs keep the separation
+/// their rule prescribes and rotate with the vortex (spin within 25 % of ω/2 on average).
+/// Measured: circulation within 1.3 %, separation within 0.005 d_s, spin 11 % above ω/2.
+#[test]
+fn vortex_keeps_its_circulation_through_the_buffer_and_pairs_turn_with_it() {
+    let fine = stream("")
+        .with_overrides(&["fluid.re=1000".into()])
+        .unwrap();
+    let multi = stream_through_buffer("")
+        .with_overrides(&["fluid.re=1000".into()])
+        .unwrap();
+    let (g_fine, _, _) = advect_vortex(&fine);
+    let (g_multi, separation, spins) = advect_vortex(&multi);
+    eprintln!("circulation, fine only: {g_fine:.4?}");
+    eprintln!("circulation, with buffer: {g_multi:.4?}");
+    let worst = g_fine
+        .iter()
+        .zip(&g_multi)
+        .map(|(f, m)| (m / f - 1.0).abs())
+        .fold(0.0, f64::max);
+    let (spin, half_vorticity) = spins
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(s, w)| (a + s, b + w));
+    eprintln!(
+        "worst circulation ratio error {worst:.4}; separation off its rule by ≤ {separation:.2e} d_s; \
+         pairs in the core: {} samples, mean spin {:.3} vs ω/2 {:.3}",
+        spins.len(),
+        spin / spins.len().max(1) as f64,
+        half_vorticity / spins.len().max(1) as f64
+    );
+    assert!(worst < 0.03, "circulation differs by {worst}");
+    assert!(
+        separation < 0.02,
+        "separation off its rule by {separation} d_s"
+    );
+    assert!(spins.len() > 20, "too few pairs in the core");
+    assert!(
+        (spin / half_vorticity - 1.0).abs() < 0.25,
+        "spin {spin} vs ω/2 {half_vorticity}"
+    );
+}
+
+/// The seed's multi-resolution scene: the paper's particle count, and a stable start.
+#[test]
+fn seed_scene_starts_and_steps_stably() {
+    let scene = Scene::load("seed").unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let n = sim.fluid_count() as f64;
+    assert!((n - 17_800.0).abs() < 0.05 * 17_800.0, "{n} particles");
+    let mut worst = 0.0f64;
+    for _ in 0..20 {
+        worst = worst.max(sim.step().unwrap().relaxation.max_error);
+    }
+    let t = sim.totals();
+    let books = t.mass_initial + t.mass_in - t.mass_out;
+    eprintln!("seed: {n} particles, worst density error {worst:.3} in 20 steps");
+    assert!(worst < 0.3, "density error {worst}");
+    assert!((sim.fluid_mass() - books).abs() < 1e-9 * books);
+}
+
+/// re100 on an 8 × 5 domain with a buffer around the cylinder (≈ 2,900 particles).
+fn small_cylinder_with_buffer() -> Scene {
+    Scene::load("re100")
+        .unwrap()
+        .with_overrides(&[
+            "domain.x_min=-3.0".into(),
+            "domain.x_max=5.0".into(),
+            "domain.y_min=-2.5".into(),
+            "domain.y_max=2.5".into(),
+            "probes=[{x=3.0, y=0.0}]".into(),
+            "inflow.ramp_time=0.2".into(),
+            "buffers=[{x_min=-1.8, x_max=3.2, y_min=-1.6, y_max=1.6, width=0.5, corner_radius=0.5}]"
+                .into(),
+        ])
+        .unwrap()
+}
+
+/// Split, merge and pairing decide in a fixed order: 1 and 2 threads give the same particles.
+#[test]
+fn buffer_runs_do_not_depend_on_the_thread_count() {
+    let scene = small_cylinder_with_buffer();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Simulation::new(&scene).unwrap();
+            for _ in 0..40 {
+                sim.step().unwrap();
+            }
+            sim.save_state()
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one.totals.buffers.splits > 0 && one.totals.buffers.merges > 0);
+    assert!(one == two, "1 and 2 threads differ");
+}
+
+/// A restored state with pairs in flight replays bitwise.
+#[test]
+fn restored_state_with_pairs_replays_bitwise() {
+    let scene = small_cylinder_with_buffer();
+    let mut sim = Simulation::new(&scene).unwrap();
+    for _ in 0..30 {
+        sim.step().unwrap();
+    }
+    let saved = sim.save_state();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let mut other = Simulation::new(&scene).unwrap();
+    other.restore_state(&saved);
+    for _ in 0..20 {
+        other.step().unwrap();
+    }
+    assert!(sim.save_state() == other.save_state(), "replay differs");
+}
+
+/// Three levels (d_s, √2 d_s, 2 d_s) as nested buffers: particles split and merge across both,
+/// the stream stays uniform (rms |v − U| measured 0.023 over t ∈ [1, 2] with these narrow
+/// 0.5 D buffers) and the books balance.
+#[test]
+fn nested_buffers_make_three_levels() {
+    let scene = stream_of_height(
+        6.0,
+        r#"
+[[buffers]]
+x_min = -1.8
+x_max = 2.5
+y_min = -1.2
+y_max = 1.2
+width = 0.5
+corner_radius = 0.5
+[[buffers]]
+x_min = -3.2
+x_max = 3.6
+y_min = -2.2
+y_max = 2.2
+width = 0.5
+corner_radius = 0.5
+"#,
+    );
+    let mut sim = Simulation::new(&scene).unwrap();
+    let levels = |sim: &Simulation| {
+        let ps = sim.particles();
+        let mut n = [0usize; 3];
+        for i in (0..ps.len()).filter(|&i| ps.kind[i] == Kind::Fluid) {
+            n[ps.level[i] as usize] += 1;
+        }
+        n
+    };
+    let start = levels(&sim);
+    let mut worst_rms = 0.0f64;
+    while sim.time() < 2.0 - 1e-9 {
+        sim.step().unwrap();
+        if sim.time() > 1.0 {
+            worst_rms = worst_rms.max(deviation_from_stream(&sim).1);
+        }
+    }
+    let end = levels(&sim);
+    let b = sim.totals().buffers;
+    eprintln!(
+        "three levels: particles per level {start:?} → {end:?}, rms |v − U| {worst_rms:.4}, {b:?}"
+    );
+    assert!(start.iter().all(|&n| n > 100), "{start:?}");
+    assert!(b.splits > 200 && b.merges > 200, "{b:?}");
+    assert!(worst_rms < 0.03, "rms velocity deviation {worst_rms}");
+    let t = sim.totals();
+    let books = t.mass_initial + t.mass_in - t.mass_out;
+    assert!((sim.fluid_mass() - books).abs() < 1e-9 * books);
+}
