@@ -115,8 +115,9 @@ const char *karman_version(void);
 const char *karman_last_error_message(void);
 
 /**
- * Create a simulation of a built-in scene by name (e.g. "seed-single", "re100") or of a scene
- * `.toml` file by path; `scene` NULL selects the default scene ("seed-single").
+ * Create a simulation of a built-in scene by name (e.g. "seed", "seed-single", "re100") or of a
+ * scene `.toml` file by path; `scene` NULL selects the default scene ("seed", the seed's
+ * multi-resolution case).
  * On success `*out` receives a new instance, to be freed with `karman_free`.
  *
  * # Safety

@@ -114,7 +114,7 @@ impl Default for Parameters {
             re: 1000.0,
             d_small: 0.1,
             vtk_interval: 0.0,
-            multiresolution: false,
+            multiresolution: true,
             scene: CString::new(crate::scene::builtin::DEFAULT).unwrap(),
             output_dir: CString::default(),
         }
@@ -214,10 +214,11 @@ impl Instance {
         if self.sim.is_some() {
             return Ok(());
         }
-        if self.params.multiresolution {
-            return Err(MULTIRES_UNSUPPORTED.into());
+        let mut scene = self.resolve_scene()?;
+        if !self.params.multiresolution {
+            // One resolution: the scene without its buffers, every particle of diameter d_small.
+            scene.buffers.clear();
         }
-        let scene = self.resolve_scene()?;
         let scene = scene
             .with_overrides(&[
                 format!("fluid.re={:?}", self.params.re),
@@ -232,11 +233,16 @@ impl Instance {
         sim.set_frame_acceleration(self.inputs[2], self.inputs[3])
             .map_err(|e| e.to_string())?;
         self.info(&format!(
-            "scene `{}` built: {} fluid particles, Re = {}, spacing = {}",
+            "scene `{}` built: {} fluid particles, Re = {}, spacing = {}, {}",
             scene.name,
             sim.fluid_count(),
             scene.fluid.re,
-            scene.particles.spacing
+            scene.particles.spacing,
+            match (scene.buffers.len(), self.params.multiresolution) {
+                (0, true) => "one resolution (the scene has no buffers)".to_string(),
+                (0, false) => "one resolution (multiresolution = false)".to_string(),
+                (n, _) => format!("{} resolutions joined by {n} buffer(s)", n + 1),
+            }
         ));
         self.sim = Some(sim);
         Ok(())
@@ -315,9 +321,6 @@ impl Instance {
 }
 
 const INPUT_NAMES: [&str; 4] = ["inflow_u", "inflow_v", "frame_ax", "frame_ay"];
-
-const MULTIRES_UNSUPPORTED: &str = "multiresolution = true is not supported yet (only single \
-    resolution runs are implemented; the multi-resolution subdomains are a pending issue)";
 
 // ---- call plumbing ------------------------------------------------------------------------------
 
@@ -871,10 +874,7 @@ pub unsafe extern "C" fn fmi2SetBoolean(
                 if let Err(s) = check_parameter(inst, F, "multiresolution") {
                     return s;
                 }
-                if x != 0 {
-                    return inst.error(&format!("{F}: {MULTIRES_UNSUPPORTED}"));
-                }
-                inst.params.multiresolution = false;
+                inst.params.multiresolution = x != 0;
             }
             FMI2_OK
         })

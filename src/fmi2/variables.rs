@@ -97,17 +97,17 @@ pub const VARIABLES: &[Variable] = &[
       "Simulated time between VTK frames in output_dir [s]; 0 = every communication point"),
     v("particle_count", Integer, vr::PARTICLE_COUNT, Output, None,
       "Number of fluid particles"),
-    v("multiresolution", Boolean, vr::MULTIRESOLUTION, Parameter, Some("false"),
-      "Multi-resolution subdomains (not supported yet: only false)"),
-    v("scene", String, vr::SCENE, Parameter, Some("seed-single"),
-      "Built-in scene name (seed-single, re100, ...) or a .toml file in the FMU's resources/ (small.toml) or an absolute path"),
+    v("multiresolution", Boolean, vr::MULTIRESOLUTION, Parameter, Some("true"),
+      "true: the scene's buffers split and merge particles between resolutions; false: the buffers are dropped and every particle has diameter d_small"),
+    v("scene", String, vr::SCENE, Parameter, Some(crate::scene::builtin::DEFAULT),
+      "Built-in scene name (seed, seed-single, re100, ...) or a .toml file in the FMU's resources/ (small.toml) or an absolute path"),
     v("output_dir", String, vr::OUTPUT_DIR, Parameter, Some(""),
       "Directory for VTK frames (particles.pvd + .vtu); empty = no files"),
 ];
 
 /// Identifies this model description; fmi2Instantiate checks it.
 /// Change it whenever the variables change.
-pub const GUID: &str = "{5f0c2a3e-9b61-4d7a-8e21-3c4d5e6f0001}";
+pub const GUID: &str = "{5f0c2a3e-9b61-4d7a-8e21-3c4d5e6f0002}";
 
 fn escape(s: &str) -> std::string::String {
     s.replace('&', "&amp;")

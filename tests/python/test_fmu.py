@@ -188,15 +188,17 @@ def test_fmu_state_replays_bitwise():
     s.close()
 
 
-def test_multiresolution_is_rejected_with_a_reason():
-    s = Slave()
-    try:
-        s.set(multiresolution=True)
-        raise AssertionError("multiresolution = true was accepted")
-    except FMICallException as e:
-        assert e.status == 3
-    assert any("multiresolution" in m for _, m in s.log), s.log
-    s.fmu.freeInstance()
+def test_multiresolution_switches_the_seed_scenes_buffers():
+    counts = {}
+    for multi in (True, False):
+        s = Slave(scene="seed", Re=1000.0, multiresolution=multi).initialize()
+        s.step(0.01)
+        counts[multi] = s.fmu.getInteger([s.vr["particle_count"]])[0]
+        assert math.isfinite(s.real("Cd"))
+        s.close()
+    # The paper's counts: 17,800 with the buffer, 29,700 fine only (within 5 %).
+    assert abs(counts[True] - 17800) < 0.05 * 17800, counts
+    assert abs(counts[False] - 29700) < 0.05 * 29700, counts
 
 
 def test_wrong_state_and_bad_values_are_rejected():
