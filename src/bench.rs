@@ -1,6 +1,8 @@
 //! `karman bench`: cost figures of the solver — particles, steps, wall seconds, particle-steps
 //! per second and neighbour interactions per second for 1 and 2 threads at three particle
-//! sizes of the seed's case, and the projected wall time of `seed-single` to its end time.
+//! sizes of the seed's case, and the projected wall time of `seed-single` to its end time; then
+//! `seed` (multi-resolution) against `seed-single` in a developed stream: particles, wall
+//! seconds, their ratio and the share of time spent splitting and merging.
 //! Figures, not a pass/fail test: compare the ratios measured in one run.
 
 use crate::scene::Scene;
@@ -19,6 +21,8 @@ pub struct BenchRow {
     pub particle_steps_per_second: f64,
     pub interactions_per_second: f64,
     pub seconds_per_step: f64,
+    /// Share of the timed steps' wall time spent in the buffers (rigid pairs, split, merge).
+    pub split_merge_share: f64,
 }
 
 /// Time `steps` steps (after 3 warm-up steps) of `scene` on a pool of `threads` threads.
@@ -33,12 +37,14 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
             sim.step()?;
         }
         let start = Instant::now();
+        let split_merge_before = sim.stage_times().split_merge;
         let mut pairs = 0usize;
         for _ in 0..steps {
             sim.step()?;
             pairs += sim.neighbour_pairs();
         }
         let wall = start.elapsed().as_secs_f64();
+        let split_merge = (sim.stage_times().split_merge - split_merge_before).as_secs_f64();
         let n = sim.fluid_count();
         Ok(BenchRow {
             scene: scene.name.clone(),
@@ -50,6 +56,7 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
             particle_steps_per_second: (n * steps) as f64 / wall,
             interactions_per_second: pairs as f64 / wall,
             seconds_per_step: wall / steps as f64,
+            split_merge_share: split_merge / wall,
         })
     })
 }

@@ -2,8 +2,9 @@
 //! subdomains, as a co-simulation component (Rust API, C ABI, FMI 2.0 FMU).
 //!
 //! The step ([`Simulation::step`]) follows the seed paper's §2.1: neighbours → wall boundary →
-//! viscous and body forces → density relaxation (K predictor–corrector iterations) → force on
-//! the cylinder → particle shifting → inflow/outflow exchange. See `ARCHITECTURE.md`.
+//! viscous and body forces → density relaxation (K predictor–corrector iterations) → rigid
+//! motion of the buffer pairs (§2.2) → force on the cylinder → particle shifting → split and
+//! merge in the buffers (§2.2) → inflow/outflow exchange. See `ARCHITECTURE.md`.
 
 // Particle data is struct-of-arrays: index loops over several arrays at once are the idiom.
 #![allow(clippy::needless_range_loop)]

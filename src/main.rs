@@ -233,5 +233,51 @@ fn bench(steps: usize) -> Result<(), String> {
             );
         }
     }
+    // Multi-resolution against fine only, both started in the free stream (inflow everywhere,
+    // no ramp) so that particles cross the buffer from the first step.
+    println!("\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream:");
+    println!(
+        "{:>12} {:>9} {:>6} {:>9} {:>10} {:>16} {:>12} {:>20}",
+        "scene",
+        "particles",
+        "steps",
+        "wall_s",
+        "s/step",
+        "particle-steps/s",
+        "split/merge",
+        "projected to t_end s"
+    );
+    let mut pair = Vec::new();
+    for name in ["seed", "seed-single"] {
+        let scene = Scene::load(name)
+            .and_then(|s| {
+                s.with_overrides(&[
+                    "initial.velocity=\"inflow\"".into(),
+                    "inflow.ramp_time=0.0".into(),
+                ])
+            })
+            .map_err(|e| e.to_string())?;
+        let r = karman::bench::measure(&scene, 2, steps).map_err(|e| e.to_string())?;
+        let projected = r.seconds_per_step * scene.time.t_end / scene.time.dt_max;
+        println!(
+            "{:>12} {:>9} {:>6} {:>9.2} {:>10.4} {:>16.3e} {:>11.1}% {:>20.0}",
+            r.scene,
+            r.particles,
+            r.steps,
+            r.wall_seconds,
+            r.seconds_per_step,
+            r.particle_steps_per_second,
+            100.0 * r.split_merge_share,
+            projected
+        );
+        pair.push(r);
+    }
+    if let [multi, single] = &pair[..] {
+        println!(
+            "seed / seed-single: particles {:.3}, wall time {:.3}",
+            multi.particles as f64 / single.particles as f64,
+            multi.seconds_per_step / single.seconds_per_step
+        );
+    }
     Ok(())
 }

@@ -72,6 +72,8 @@ struct Writers {
 impl Writers {
     fn create(dir: &Path, sim: &Simulation) -> io::Result<Writers> {
         std::fs::create_dir_all(dir)?;
+        // The scene exactly as run (overrides applied), to repeat or analyse the run.
+        std::fs::write(dir.join("scene.toml"), sim.scene().to_toml())?;
         let header = |cols: &[&str]| cols.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         let forces = match sim.scene().cylinder {
             Some(_) => Some(CsvWriter::create(

@@ -149,6 +149,9 @@ pub fn exchange(
     for &i in &orphans {
         let i = i as usize;
         ps.pair[i] = 0;
+        ps.pair_from_split[i] = false;
+        ps.pair_span[i] = 0.0;
+        ps.spin[i] = 0.0;
         let d = buffers[ps.level[i] as usize].fine_diameter;
         ps.diameter[i] = d;
         ps.h[i] = ctx.h_factor * d;
@@ -265,17 +268,19 @@ pub fn exchange(
         let (cx, cy) = per.wrap(ps.x[a] + wc * dx, ps.y[a] + wc * dy);
         let eps = b.eps(cx, cy);
         if eps >= b.width {
-            for m in [a, c] {
-                ps.pair[m] = 0;
-                ps.diameter[m] = b.fine_diameter;
-                ps.h[m] = ctx.h_factor * b.fine_diameter;
-                ps.spin[m] = 0.0;
-            }
-            totals.released += 1;
-            ex.released += 1;
             if !ps.pair_from_split[a] {
                 totals.reversed_merges += 1;
             }
+            for m in [a, c] {
+                ps.pair[m] = 0;
+                ps.pair_from_split[m] = false;
+                ps.pair_span[m] = 0.0;
+                ps.spin[m] = 0.0;
+                ps.diameter[m] = b.fine_diameter;
+                ps.h[m] = ctx.h_factor * b.fine_diameter;
+            }
+            totals.released += 1;
+            ex.released += 1;
         } else if eps <= 0.0 {
             let merged = merge(&ps.get(a), &ps.get(c), b, ctx.h_factor, per);
             if ps.pair_from_split[a] {

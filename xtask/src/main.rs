@@ -57,23 +57,38 @@ fn cargo() -> Command {
 fn test() -> Result<(), String> {
     run(cargo().args(["build", "--release", "--workspace"]))?;
     run(cargo().args(["test", "--release", "--workspace"]))?;
-    // End to end: the default main job's scene, briefly, through the installed binary.
-    let out = root().join("target").join("xtask-smoke");
-    let _ = std::fs::remove_dir_all(&out);
-    run(Command::new(root().join("target/release/karman"))
-        .args(["run", "seed-single", "--t-end", "0.2", "--quiet", "--out"])
-        .arg(&out))?;
-    for f in [
-        "forces.csv",
-        "probes.csv",
-        "summary.json",
-        "vtk/particles.pvd",
-    ] {
-        if !out.join(f).exists() {
-            return Err(format!("the smoke run wrote no {f}"));
+    // End to end: the seed's two scenes, briefly, through the installed binary.
+    let smoke = root().join("target").join("xtask-smoke");
+    let _ = std::fs::remove_dir_all(&smoke);
+    for scene in ["seed", "seed-single"] {
+        let out = smoke.join(scene);
+        run(Command::new(root().join("target/release/karman"))
+            .args(["run", scene, "--t-end", "0.3", "--quiet"])
+            .args(["--set", "output.vtk_interval=0.1", "--out"])
+            .arg(&out))?;
+        for f in [
+            "forces.csv",
+            "probes.csv",
+            "summary.json",
+            "scene.toml",
+            "vtk/particles.pvd",
+        ] {
+            if !out.join(f).exists() {
+                return Err(format!("the smoke run of {scene} wrote no {f}"));
+            }
         }
     }
     cosimulation_tests()?;
+    // The multi-resolution comparison of docs/multiresolution.md, on the smoke runs' frames
+    // (the Python environment is the one the co-simulation tests made).
+    run(Command::new(root().join("target/venv/bin/python"))
+        .arg("examples/python/compare_resolutions.py")
+        .arg("--multi")
+        .arg(smoke.join("seed"))
+        .arg("--single")
+        .arg(smoke.join("seed-single"))
+        .args(["--time", "0.3", "--window-start", "0.1", "--out"])
+        .arg(smoke.join("compare")))?;
     eprintln!("xtask: all tests passed");
     Ok(())
 }
@@ -224,6 +239,8 @@ fn cosimulation_tests() -> Result<(), String> {
         "fmpy==0.3.32",
         "numpy",
         "pytest",
+        "meshio",
+        "matplotlib",
     ]))?;
     run(Command::new(venv.join("bin/fmpy"))
         .arg("validate")
