@@ -22,37 +22,55 @@ pub struct Pair {
     pub k: f64,
 }
 
+/// The pairs of every particle, row after row without gaps (compressed rows): the loops over
+/// pairs stream through memory, and a strided layout's unused tails — up to half the table where
+/// particle sizes mix and one row is much longer than the mean — cost no memory traffic.
 #[derive(Debug, Clone, Default)]
 pub struct PairTable {
-    stride: usize,
-    count: Vec<u32>,
+    /// Row i is `pairs[start[i]..start[i + 1]]`.
+    start: Vec<usize>,
     pairs: Vec<Pair>,
+    count: Vec<u32>,
 }
 
 impl PairTable {
-    /// Fill from the neighbour lists at positions (x, y) with smoothing lengths h.
+    /// Fill from the neighbour lists at positions (x, y) with smoothing lengths h: count each
+    /// row's pairs, lay the rows out, then fill them (both passes in parallel, in list order).
     pub fn build(&mut self, list: &NeighbourList, x: &[f64], y: &[f64], h: &[f64]) {
         let n = x.len();
         let per = list.periodicity();
-        self.stride = (0..n).map(|i| list.of(i).len()).max().unwrap_or(0).max(1);
+        let within = |i: usize, j: usize| -> Option<(f64, f64, f64, f64)> {
+            let (dx, dy) = per.delta(x[i], y[i], x[j], y[j]);
+            let hij = pair_h(h[i], h[j]);
+            let r2 = dx * dx + dy * dy;
+            (r2 < 4.0 * hij * hij).then_some((dx, dy, r2, hij))
+        };
         self.count.resize(n, 0);
-        self.pairs.resize(n * self.stride, Pair::default());
-        let stride = self.stride;
-        self.pairs
-            .par_chunks_mut(stride)
-            .zip(self.count.par_iter_mut())
+        self.count.par_iter_mut().enumerate().for_each(|(i, c)| {
+            *c = list
+                .of(i)
+                .iter()
+                .filter(|&&j| within(i, j as usize).is_some())
+                .count() as u32;
+        });
+        self.start.clear();
+        self.start.reserve(n + 1);
+        let mut at = 0usize;
+        self.start.push(0);
+        for &c in &self.count {
+            at += c as usize;
+            self.start.push(at);
+        }
+        self.pairs.resize(at, Pair::default());
+        rows_mut(&self.start, &mut self.pairs)
+            .into_par_iter()
             .enumerate()
-            .for_each(|(i, (slots, c))| {
-                let (xi, yi, hi) = (x[i], y[i], h[i]);
+            .for_each(|(i, row)| {
                 let mut k = 0;
                 for &j in list.of(i) {
-                    let ju = j as usize;
-                    let (dx, dy) = per.delta(xi, yi, x[ju], y[ju]);
-                    let hij = pair_h(hi, h[ju]);
-                    let r2 = dx * dx + dy * dy;
-                    if r2 < 4.0 * hij * hij {
+                    if let Some((dx, dy, r2, hij)) = within(i, j as usize) {
                         let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
-                        slots[k] = Pair {
+                        row[k] = Pair {
                             j,
                             dx,
                             dy,
@@ -63,33 +81,40 @@ impl PairTable {
                         k += 1;
                     }
                 }
-                *c = k as u32;
             });
     }
 
     /// The pairs of particle i (i itself included, with r = 0).
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[Pair] {
-        let s = i * self.stride;
-        &self.pairs[s..s + self.count[i] as usize]
+        &self.pairs[self.start[i]..self.start[i + 1]]
     }
 
     /// Visit every particle's pairs mutably, in parallel.
     pub fn for_each_row_mut(&mut self, f: impl Fn(usize, &mut [Pair]) + Sync) {
-        let stride = self.stride;
-        self.pairs
-            .par_chunks_mut(stride)
-            .zip(self.count.par_iter())
+        rows_mut(&self.start, &mut self.pairs)
+            .into_par_iter()
             .enumerate()
-            .for_each(|(i, (row, &c))| f(i, &mut row[..c as usize]));
+            .for_each(|(i, row)| f(i, row));
     }
 
     /// Number of interacting pairs (self pairs included).
     pub fn len(&self) -> usize {
-        self.count.iter().map(|&c| c as usize).sum()
+        self.pairs.len()
     }
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+/// The rows of a compressed-row table as disjoint mutable slices.
+fn rows_mut<'a>(start: &[usize], mut rest: &'a mut [Pair]) -> Vec<&'a mut [Pair]> {
+    let mut rows = Vec::with_capacity(start.len().saturating_sub(1));
+    for w in start.windows(2) {
+        let (row, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
+        rows.push(row);
+        rest = tail;
+    }
+    rows
 }
