@@ -235,7 +235,9 @@ fn bench(steps: usize) -> Result<(), String> {
     }
     // Multi-resolution against fine only, both started in the free stream (inflow everywhere,
     // no ramp) so that particles cross the buffer from the first step.
-    println!("\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream:");
+    println!(
+        "\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream, best of 3 alternated rounds:"
+    );
     println!(
         "{:>12} {:>9} {:>6} {:>9} {:>10} {:>16} {:>12} {:>20}",
         "scene",
@@ -247,17 +249,35 @@ fn bench(steps: usize) -> Result<(), String> {
         "split/merge",
         "projected to t_end s"
     );
-    let mut pair = Vec::new();
-    for name in ["seed", "seed-single"] {
-        let scene = Scene::load(name)
-            .and_then(|s| {
+    // Alternate the two scenes three times and keep each one's fastest round: on a shared
+    // machine the noise is in the slow rounds.
+    let scenes = ["seed", "seed-single"]
+        .map(|name| {
+            Scene::load(name).and_then(|s| {
                 s.with_overrides(&[
                     "initial.velocity=\"inflow\"".into(),
                     "inflow.ramp_time=0.0".into(),
                 ])
             })
-            .map_err(|e| e.to_string())?;
-        let r = karman::bench::measure(&scene, 2, steps).map_err(|e| e.to_string())?;
+        })
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    let mut best: Vec<Option<karman::bench::BenchRow>> = vec![None, None];
+    for _round in 0..3 {
+        for (scene, slot) in scenes.iter().zip(best.iter_mut()) {
+            let r = karman::bench::measure(scene, 2, steps).map_err(|e| e.to_string())?;
+            let faster = match slot {
+                None => true,
+                Some(b) => r.seconds_per_step < b.seconds_per_step,
+            };
+            if faster {
+                *slot = Some(r);
+            }
+        }
+    }
+    let mut pair = Vec::new();
+    for (scene, r) in scenes.iter().zip(best.into_iter().flatten()) {
         let projected = r.seconds_per_step * scene.time.t_end / scene.time.dt_max;
         println!(
             "{:>12} {:>9} {:>6} {:>9.2} {:>10.4} {:>16.3e} {:>11.1}% {:>20.0}",

@@ -753,10 +753,12 @@ impl Simulation {
             .collect()
     }
 
+    #[cfg(feature = "cli")]
     pub(crate) fn periodicity(&self) -> Periodicity {
         self.periodicity
     }
 
+    #[cfg(feature = "cli")]
     pub(crate) fn layout(&self) -> &Layout {
         &self.layout
     }

@@ -55,6 +55,7 @@ fn cargo() -> Command {
 }
 
 fn test() -> Result<(), String> {
+    ensure_libclang()?;
     run(cargo().args(["build", "--release", "--workspace"]))?;
     run(cargo().args(["test", "--release", "--workspace"]))?;
     // End to end: the seed's two scenes, briefly, through the installed binary.
@@ -118,6 +119,8 @@ fn fmu() -> Result<PathBuf, String> {
                 .into(),
         );
     }
+    // Debug line tables stay in target/release; the FMU ships the code only (21 MB → 4 MB).
+    run(Command::new("strip").arg("--strip-debug").arg(&so))?;
     let xml = staging.join("modelDescription.xml");
     run(cargo()
         .args(["run", "--quiet", "--release"])
@@ -254,10 +257,55 @@ fn cosimulation_tests() -> Result<(), String> {
         .arg(&fmu)
         .args(["--t-end", "0.3", "--out"])
         .arg(build.join("spring_cylinder.png")))?;
+    // Rust host: the FMU imported by the `fmi` crate, then the overhead benchmark, briefly.
+    ensure_libclang()?;
+    let host = |command: &str, extra: &[&str]| {
+        run(cargo()
+            .args([
+                "run",
+                "--quiet",
+                "--release",
+                "-p",
+                "karman-fmu-host",
+                "--",
+                command,
+            ])
+            .arg(&fmu)
+            .args(extra))
+    };
+    host("check", &[])?;
+    host("bench", &["--steps", "5"])?;
     Ok(())
 }
 
 /// cmake is not on every machine image: install it with apt-get (CI runs as root) if missing.
+/// The `fmi` crate (the Rust importer of the FMU host, `fmu/host`) generates its bindings with
+/// bindgen, which needs libclang: install it with apt-get if it is missing.
+fn ensure_libclang() -> Result<(), String> {
+    let present = std::env::var_os("LIBCLANG_PATH").is_some()
+        || std::fs::read_dir("/usr/lib")
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with("llvm-"))
+            .any(|e| {
+                e.path().join("lib/libclang.so").exists()
+                    || e.path().join("lib/libclang.so.1").exists()
+            });
+    if present {
+        return Ok(());
+    }
+    eprintln!("xtask: libclang not found (the fmi crate's bindgen needs it), installing libclang-dev with apt-get");
+    run(Command::new("apt-get").args(["update", "-qq"]))?;
+    run(Command::new("apt-get").args([
+        "install",
+        "-y",
+        "-qq",
+        "--no-install-recommends",
+        "libclang-dev",
+    ]))
+}
+
 fn ensure_cmake() -> Result<(), String> {
     let present = Command::new("cmake")
         .arg("--version")
