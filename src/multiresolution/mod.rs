@@ -60,3 +60,13 @@ pub struct BufferTotals {
     /// Pair members found without their partner and made free.
     pub orphans: u64,
 }
+
+impl BufferTotals {
+    /// A fresh pair id (ids start at 1: 0 marks a free particle).
+    pub fn new_pair_id(&mut self) -> u32 {
+        self.next_pair_id = self.next_pair_id.max(1);
+        let id = self.next_pair_id;
+        self.next_pair_id += 1;
+        id
+    }
+}

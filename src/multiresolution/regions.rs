@@ -102,6 +102,19 @@ impl BufferZone {
         }
     }
 
+    /// The buffer's boundary with the finer region: the outline shrunk by the width (its
+    /// corners rounded with what is left of the radius).
+    pub fn fine_side(&self) -> RoundedRect {
+        let (o, l) = (self.outline, self.width);
+        RoundedRect {
+            x_min: o.x_min + l,
+            x_max: o.x_max - l,
+            y_min: o.y_min + l,
+            y_max: o.y_max - l,
+            corner_radius: (o.corner_radius - l).max(0.0),
+        }
+    }
+
     /// ε, the distance into the buffer from its coarse side (negative outside the outline).
     #[inline]
     pub fn eps(&self, x: f64, y: f64) -> f64 {
@@ -186,6 +199,19 @@ mod tests {
         let r = rect();
         for p in r.outline(200) {
             assert!(r.depth(p[0], p[1]).abs() < 1e-9, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn the_fine_side_lies_one_width_inside_the_outline() {
+        let b = BufferZone {
+            outline: rect(),
+            width: 1.0,
+            fine_diameter: 0.1,
+            coarse_diameter: 0.1 * std::f64::consts::SQRT_2,
+        };
+        for p in b.fine_side().outline(200) {
+            assert!((b.eps(p[0], p[1]) - b.width).abs() < 1e-9, "{p:?}");
         }
     }
 

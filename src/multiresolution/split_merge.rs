@@ -112,6 +112,16 @@ pub fn merge(
     }
 }
 
+/// Release particle `i` from its pair: a free particle of diameter `d`.
+fn make_free(ps: &mut Particles, i: usize, d: f64, h_factor: f64) {
+    ps.pair[i] = 0;
+    ps.pair_from_split[i] = false;
+    ps.pair_span[i] = 0.0;
+    ps.spin[i] = 0.0;
+    ps.diameter[i] = d;
+    ps.h[i] = h_factor * d;
+}
+
 /// What one pass of [`exchange`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BufferExchange {
@@ -148,13 +158,8 @@ pub fn exchange(
     let (_, orphans) = pair_members(ps);
     for &i in &orphans {
         let i = i as usize;
-        ps.pair[i] = 0;
-        ps.pair_from_split[i] = false;
-        ps.pair_span[i] = 0.0;
-        ps.spin[i] = 0.0;
         let d = buffers[ps.level[i] as usize].fine_diameter;
-        ps.diameter[i] = d;
-        ps.h[i] = ctx.h_factor * d;
+        make_free(ps, i, d, ctx.h_factor);
         totals.orphans += 1;
     }
 
@@ -219,9 +224,7 @@ pub fn exchange(
         if ps.pair[a] != 0 || ps.pair[c] != 0 {
             continue;
         }
-        totals.next_pair_id = totals.next_pair_id.max(1);
-        let id = totals.next_pair_id;
-        totals.next_pair_id += 1;
+        let id = totals.new_pair_id();
         let k = ps.level[a] as usize;
         let b = &buffers[k];
         let (dx, dy) = per.delta(ps.x[c], ps.y[c], ps.x[a], ps.y[a]);
@@ -272,12 +275,7 @@ pub fn exchange(
                 totals.reversed_merges += 1;
             }
             for m in [a, c] {
-                ps.pair[m] = 0;
-                ps.pair_from_split[m] = false;
-                ps.pair_span[m] = 0.0;
-                ps.spin[m] = 0.0;
-                ps.diameter[m] = b.fine_diameter;
-                ps.h[m] = ctx.h_factor * b.fine_diameter;
+                make_free(ps, m, b.fine_diameter, ctx.h_factor);
             }
             totals.released += 1;
             ex.released += 1;
@@ -310,9 +308,7 @@ pub fn exchange(
         if eps <= 0.0 {
             continue;
         }
-        totals.next_pair_id = totals.next_pair_id.max(1);
-        let id = totals.next_pair_id;
-        totals.next_pair_id += 1;
+        let id = totals.new_pair_id();
         let [first, second] = split(&ps.get(i), b, k as u8, eps, id, ctx.h_factor, per);
         ps.set(i, first);
         ps.push(second);

@@ -4,7 +4,6 @@
 
 use crate::geometry::NeighbourList;
 use crate::kernel::WendlandC2;
-use crate::multiresolution::RoundedRect;
 use crate::particles::Kind;
 use crate::solver::Simulation;
 use plotters::prelude::*;
@@ -135,16 +134,7 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
     }
     // Buffers, dotted like the seed's Fig. 3(b): the outer outline and the fine side.
     for b in &sim.regions().buffers {
-        let o = b.outline;
-        let l = b.width;
-        let fine_side = RoundedRect {
-            x_min: o.x_min + l,
-            x_max: o.x_max - l,
-            y_min: o.y_min + l,
-            y_max: o.y_max - l,
-            corner_radius: (o.corner_radius - l).max(0.0),
-        };
-        for rect in [o, fine_side] {
+        for rect in [b.outline, b.fine_side()] {
             let perimeter = 2.0 * (rect.x_max - rect.x_min + rect.y_max - rect.y_min);
             let dots = (perimeter * ppu / 8.0) as usize;
             for [x, y] in rect.outline(dots) {
