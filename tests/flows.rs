@@ -1,21 +1,10 @@
 //! Behaviour tests of the solver on flows with known answers (coarse, fast).
 
+mod common;
+
+use common::{assert_mass_books, on_threads, small_cylinder};
 use karman::particles::Kind;
 use karman::{Scene, Simulation};
-
-/// re100 on an 8 × 5 domain (≈ 3,900 particles): a cylinder run of a few seconds.
-fn small_cylinder() -> Scene {
-    Scene::load("re100")
-        .unwrap()
-        .with_overrides(&[
-            "domain.x_min=-3.0".into(),
-            "domain.x_max=5.0".into(),
-            "domain.y_min=-2.5".into(),
-            "domain.y_max=2.5".into(),
-            "probes=[{x=3.0, y=0.0}]".into(),
-        ])
-        .unwrap()
-}
 
 fn assert_bitwise_equal(a: &[karman::Force], b: &[karman::Force]) {
     assert_eq!(a.len(), b.len());
@@ -109,12 +98,7 @@ fn mass_bookkeeping_with_inflow_and_outflow() {
     let t = *sim.totals();
     assert!(t.particles_entered > 100 && t.particles_left > 100, "{t:?}");
     let m = sim.particles().mass[0];
-    let expected = t.mass_initial + t.mass_in - t.mass_out;
-    assert!(
-        (sim.fluid_mass() - expected).abs() < 1e-9 * expected,
-        "{} vs {expected}",
-        sim.fluid_mass()
-    );
+    assert_mass_books(&sim);
     let count =
         n0 + t.particles_entered as i64 - t.particles_left as i64 - t.backflow_removed as i64;
     assert_eq!(sim.fluid_count() as i64, count);
@@ -157,11 +141,7 @@ fn short_cylinder_run_is_stable_with_plausible_drag() {
 fn forces_do_not_depend_on_the_thread_count() {
     let scene = small_cylinder();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut sim = Simulation::new(&scene).unwrap();
             (0..20)
                 .map(|_| sim.step().unwrap().force)

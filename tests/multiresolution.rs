@@ -1,5 +1,8 @@
 //! The multi-resolution buffer (the seed's §2.2): split and merge on flows with known answers.
 
+mod common;
+
+use common::{assert_mass_books, on_threads, small_cylinder};
 use karman::particles::Kind;
 use karman::{Scene, Simulation};
 use std::f64::consts::PI;
@@ -95,13 +98,7 @@ fn uniform_stream_stays_uniform_through_a_buffer() {
     assert!(worst_v < 0.06, "velocity deviation {worst_v}");
     assert!(worst_rms < 0.015, "rms velocity deviation {worst_rms}");
     assert!(worst_rho < 0.05, "density error {worst_rho}");
-    let t = sim.totals();
-    let books = t.mass_initial + t.mass_in - t.mass_out;
-    assert!(
-        (sim.fluid_mass() - books).abs() < 1e-9 * books,
-        "{} vs {books}",
-        sim.fluid_mass()
-    );
+    assert_mass_books(&sim);
 }
 
 /// Lamb–Oseen vortex (Γ = 1, core radius 0.3) at (−3.3, 0), carried by the stream; 1.7 D from
@@ -252,23 +249,15 @@ fn seed_scene_starts_and_steps_stably() {
     for _ in 0..20 {
         worst = worst.max(sim.step().unwrap().relaxation.max_error);
     }
-    let t = sim.totals();
-    let books = t.mass_initial + t.mass_in - t.mass_out;
     eprintln!("seed: {n} particles, worst density error {worst:.3} in 20 steps");
     assert!(worst < 0.3, "density error {worst}");
-    assert!((sim.fluid_mass() - books).abs() < 1e-9 * books);
+    assert_mass_books(&sim);
 }
 
-/// re100 on an 8 × 5 domain with a buffer around the cylinder (≈ 2,900 particles).
+/// The small cylinder scene with a buffer around the cylinder (≈ 2,900 particles).
 fn small_cylinder_with_buffer() -> Scene {
-    Scene::load("re100")
-        .unwrap()
+    small_cylinder()
         .with_overrides(&[
-            "domain.x_min=-3.0".into(),
-            "domain.x_max=5.0".into(),
-            "domain.y_min=-2.5".into(),
-            "domain.y_max=2.5".into(),
-            "probes=[{x=3.0, y=0.0}]".into(),
             "inflow.ramp_time=0.2".into(),
             "buffers=[{x_min=-1.8, x_max=3.2, y_min=-1.6, y_max=1.6, width=0.5, corner_radius=0.5}]"
                 .into(),
@@ -281,11 +270,7 @@ fn small_cylinder_with_buffer() -> Scene {
 fn buffer_runs_do_not_depend_on_the_thread_count() {
     let scene = small_cylinder_with_buffer();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut sim = Simulation::new(&scene).unwrap();
             for _ in 0..40 {
                 sim.step().unwrap();
@@ -367,7 +352,5 @@ corner_radius = 0.5
     assert!(start.iter().all(|&n| n > 100), "{start:?}");
     assert!(b.splits > 200 && b.merges > 200, "{b:?}");
     assert!(worst_rms < 0.03, "rms velocity deviation {worst_rms}");
-    let t = sim.totals();
-    let books = t.mass_initial + t.mass_in - t.mass_out;
-    assert!((sim.fluid_mass() - books).abs() < 1e-9 * books);
+    assert_mass_books(&sim);
 }
