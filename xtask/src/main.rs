@@ -295,15 +295,8 @@ fn ensure_libclang() -> Result<(), String> {
     if present {
         return Ok(());
     }
-    eprintln!("xtask: libclang not found (the fmi crate's bindgen needs it), installing libclang-dev with apt-get");
-    run(Command::new("apt-get").args(["update", "-qq"]))?;
-    run(Command::new("apt-get").args([
-        "install",
-        "-y",
-        "-qq",
-        "--no-install-recommends",
-        "libclang-dev",
-    ]))
+    eprintln!("xtask: libclang not found (the fmi crate's bindgen needs it)");
+    apt_install(&["--no-install-recommends", "libclang-dev"])
 }
 
 fn ensure_cmake() -> Result<(), String> {
@@ -315,7 +308,15 @@ fn ensure_cmake() -> Result<(), String> {
     if present {
         return Ok(());
     }
-    eprintln!("xtask: cmake not found, installing it with apt-get");
+    eprintln!("xtask: cmake not found");
+    apt_install(&["cmake"])
+}
+
+/// Install Debian packages (CI runs as root), after refreshing the package lists.
+fn apt_install(packages: &[&str]) -> Result<(), String> {
+    eprintln!("xtask: installing {} with apt-get", packages.join(" "));
     run(Command::new("apt-get").args(["update", "-qq"]))?;
-    run(Command::new("apt-get").args(["install", "-y", "-qq", "cmake"]))
+    run(Command::new("apt-get")
+        .args(["install", "-y", "-qq"])
+        .args(packages))
 }
