@@ -61,6 +61,17 @@ macro_rules! particle_fields {
                 $( self.$name = order.iter().map(|&i| self.$name[i as usize]).collect(); )*
             }
 
+            /// Undo [`Self::permute`] with the same `order`.
+            pub fn unpermute(&mut self, order: &[u32]) {
+                $(
+                    let mut v = self.$name.clone();
+                    for (k, &i) in order.iter().enumerate() {
+                        v[i as usize] = self.$name[k];
+                    }
+                    self.$name = v;
+                )*
+            }
+
             fn lengths_agree(&self) -> bool {
                 let n = self.x.len();
                 true $( && self.$name.len() == n )*

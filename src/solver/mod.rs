@@ -273,7 +273,8 @@ impl Simulation {
     /// Advance one step of size `dt` (must not exceed the stable step).
     fn step_with(&mut self, dt: f64) -> Result<StepReport, SimError> {
         let t0 = Instant::now();
-        self.find_neighbours(dt);
+        let reordered = self.find_neighbours(dt);
+        let strip_velocities = self.strip_velocities();
         self.prescribe_strip_velocities();
         let t1 = Instant::now();
         self.extrapolate_wall_velocity();
@@ -281,7 +282,15 @@ impl Simulation {
         self.viscous_and_body_forces();
         let t3 = Instant::now();
         let relaxation = self.relax_density(dt);
-        self.check_stability(&relaxation)?;
+        if let Err(e) = self.check_stability(&relaxation) {
+            // Up to here the step changed only the particles' order and the strips'
+            // velocities: undo both, so the state is exactly that of the step's start.
+            self.restore_strip_velocities(&strip_velocities);
+            if let Some(order) = reordered {
+                self.particles.unpermute(&order);
+            }
+            return Err(e);
+        }
         let t4 = Instant::now();
         self.move_pairs_rigidly(dt);
         let t5 = Instant::now();
@@ -314,11 +323,12 @@ impl Simulation {
 
     /// Advance exactly `duration` in steps no larger than the stable step; the end time is
     /// `start + duration` exactly (no drift from summing step sizes). On an unstable step the
-    /// error is returned and the state is that at the start of the failed step.
+    /// error is returned and the state is that at the start of the failed step. A duration
+    /// that is not finite and > 0 is refused (as `karman_step` and `fmi2DoStep` refuse it).
     pub fn advance(&mut self, duration: f64) -> Result<Vec<StepReport>, SimError> {
-        if !duration.is_finite() || duration < 0.0 {
+        if !duration.is_finite() || duration <= 0.0 {
             return Err(SimError::InvalidArgument(format!(
-                "duration must be finite and ≥ 0, got {duration}"
+                "duration must be finite and > 0, got {duration}"
             )));
         }
         let target = self.time + duration;
@@ -351,8 +361,26 @@ impl Simulation {
         }
     }
 
+    /// Velocities of the inflow and outflow strips' particles (by index), which
+    /// [`Self::prescribe_strip_velocities`] overwrites.
+    fn strip_velocities(&self) -> Vec<(usize, f64, f64)> {
+        let ps = &self.particles;
+        (0..ps.len())
+            .filter(|&i| matches!(ps.kind[i], Kind::Inlet | Kind::Outlet))
+            .map(|i| (i, ps.vx[i], ps.vy[i]))
+            .collect()
+    }
+
+    fn restore_strip_velocities(&mut self, saved: &[(usize, f64, f64)]) {
+        for &(i, vx, vy) in saved {
+            self.particles.vx[i] = vx;
+            self.particles.vy[i] = vy;
+        }
+    }
+
     /// Cell lists at the step's start with a skin covering this step's motion and shift.
-    fn find_neighbours(&mut self, dt: f64) {
+    /// Returns the reordering of the particles when this step sorted them.
+    fn find_neighbours(&mut self, dt: f64) -> Option<Vec<u32>> {
         let vmax = self.max_speed();
         let shift = self.scene.solver.max_shift * self.params.h_max;
         let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
@@ -369,16 +397,19 @@ impl Simulation {
             );
         };
         build(self);
+        let mut reordered = None;
         if self.totals.steps % SORT_INTERVAL == 0 {
             // Reorder by cell for memory locality; the order is a function of the positions
             // alone, so a restored state replays bitwise.
             let order = self.workspace.neighbours.cell_order().to_vec();
             self.particles.permute(&order);
             build(self);
+            reordered = Some(order);
         }
         let ws = &mut self.workspace;
         let ps = &self.particles;
         ws.pairs.build(&ws.neighbours, &ps.x, &ps.y, &ps.h);
+        reordered
     }
 
     /// Adami: the no-slip velocity each wall particle shows the fluid.

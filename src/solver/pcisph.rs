@@ -13,7 +13,8 @@
 //!   of the summation density under shear of the particle lattice, an artefact as large as the
 //!   physical pressure signal that wrecked a Taylor–Green vortex within 30 steps.
 //! * The target is ρ_target = ρⁿ + γ (ρ_rest − ρⁿ): each step removes the fraction γ of the
-//!   density error it starts with, and otherwise asks for a divergence-free motion.
+//!   density error it starts with (scaled by Δt / Δt_max for steps shorter than the scene's),
+//!   and otherwise asks for a divergence-free motion.
 //! * Corrector (`solver.method`): by default the K iterations are GMRES iterations on the
 //!   step's pressure equation Δt² ρ_i ∇·(∇p/ρ)_i = ρ_target,i − ρ*_i(p = 0) (compact SPH
 //!   Laplacian, two-level preconditioner in `coarse.rs`); `"pcisph"` keeps the plain corrector
@@ -111,13 +112,11 @@ impl Simulation {
         }
         // In a closed or periodic box the mean density cannot change: relax toward it.
         let closed = self.open.is_none();
-        set_density_targets(
-            ws,
-            ps,
-            rho_rest,
-            self.scene.solver.density_relaxation,
-            closed,
-        );
+        // γ is the share of the density error removed by a step of the scene's Δt; a shorter
+        // step removes proportionally less. Otherwise the correction velocity, ≈ γ·error·h/Δt,
+        // would grow without bound as Δt → 0 (a co-simulation master may ask for h = 1e-9).
+        let gamma = self.scene.solver.density_relaxation * (dt / self.scene.time.dt_max).min(1.0);
+        set_density_targets(ws, ps, rho_rest, gamma, closed);
         let (iterations, tolerance) = match self.scene.solver.tolerance {
             Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
             None => (self.scene.solver.iterations, None),
