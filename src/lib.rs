@@ -23,6 +23,8 @@ pub mod particles;
 pub mod run;
 pub mod scene;
 pub mod solver;
+#[cfg(feature = "cli")]
+pub mod study;
 
 pub use diagnostics::{Force, ProbeValues};
 pub use scene::{Scene, SceneError};

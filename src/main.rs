@@ -35,6 +35,49 @@ enum Command {
         #[arg(long, default_value_t = 10)]
         steps: usize,
     },
+    /// Studies of many runs: error against run time, stability on stiff and extreme cases.
+    #[command(subcommand)]
+    Study(Study),
+}
+
+#[derive(Subcommand)]
+enum Study {
+    /// Resolution ladder (single- and multi-resolution, Re = 100 and 1000): errors of St, mean
+    /// Cd and Cl amplitude against wall time → error-vs-runtime.csv, .md and .png.
+    ErrorVsTime {
+        /// Coarse ladder to t = 1 (checks the machinery, not the figures).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder; each job runs in OUT/runs/NAME (default: out/study/error-vs-time[-quick]).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Jobs run at once, one thread each.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Print the jobs as JSON (name, scene, set, t_end, threads, method, re, resolution,
+        /// spacing) and stop: the Dask driver (examples/python/sweep.py) runs them.
+        #[arg(long)]
+        plan: bool,
+        /// Run nothing: build the table from the summaries already in OUT/runs.
+        #[arg(long)]
+        no_run: bool,
+        /// Run every job again, even those whose folder holds a finished run of the same scene.
+        #[arg(long)]
+        rerun: bool,
+    },
+    /// Stiff and extreme cases, each with its expectation and the outcome measured →
+    /// stability.csv and stability.md.
+    Stability {
+        /// The short versions of the cases (those the tests run).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default: out/study/stability[-quick]).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only these cases (repeatable).
+        #[arg(long = "case")]
+        cases: Vec<String>,
+    },
 }
 
 #[derive(clap::Args, Default)]
@@ -83,6 +126,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Command::Bench { steps } => bench(steps),
+        Command::Study(study) => run_study(study),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -167,6 +211,108 @@ fn run(args: RunArgs) -> Result<(), String> {
             f.cause,
             out.display()
         )),
+    }
+}
+
+fn run_study(study: Study) -> Result<(), String> {
+    use karman::study::{error_vs_time, stability};
+    let log = |msg: &str| eprintln!("karman study: {msg}");
+    match study {
+        Study::ErrorVsTime {
+            quick,
+            out,
+            jobs,
+            plan,
+            no_run,
+            rerun,
+        } => {
+            let ladder = if quick {
+                error_vs_time::Ladder::Quick
+            } else {
+                error_vs_time::Ladder::Full
+            };
+            let list = error_vs_time::plan(ladder);
+            if plan {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&list).map_err(|e| e.to_string())?
+                );
+                return Ok(());
+            }
+            if jobs == 0 {
+                return Err("--jobs must be at least 1".into());
+            }
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from(if quick {
+                    "out/study/error-vs-time-quick"
+                } else {
+                    "out/study/error-vs-time"
+                })
+            });
+            let opts = error_vs_time::Options {
+                out: out.clone(),
+                parallel_jobs: jobs,
+                run_missing: !no_run,
+                rerun,
+            };
+            if opts.run_missing {
+                error_vs_time::run_jobs(&list, &opts, &log);
+            }
+            let rows = error_vs_time::collect(&list, &out);
+            error_vs_time::write_outputs(&rows, &out)?;
+            print!("{}", error_vs_time::markdown(&rows));
+            log(&format!(
+                "wrote {}/error-vs-runtime.csv, .md and .png",
+                out.display()
+            ));
+            let bad: Vec<_> = rows.iter().filter(|r| r.status != "ok").collect();
+            if bad.is_empty() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} of {} jobs did not finish: {}",
+                    bad.len(),
+                    rows.len(),
+                    bad.iter()
+                        .map(|r| format!("{} ({}: {})", r.job, r.status, r.error))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ))
+            }
+        }
+        Study::Stability { quick, out, cases } => {
+            let size = if quick {
+                stability::Size::Quick
+            } else {
+                stability::Size::Full
+            };
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from(if quick {
+                    "out/study/stability-quick"
+                } else {
+                    "out/study/stability"
+                })
+            });
+            std::fs::create_dir_all(&out)
+                .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+            let results = stability::run(size, &cases, &log)?;
+            stability::write_csv(&results, &out.join("stability.csv"))?;
+            let table = stability::markdown(&results);
+            std::fs::write(out.join("stability.md"), &table)
+                .map_err(|e| format!("cannot write {}: {e}", out.join("stability.md").display()))?;
+            print!("{table}");
+            log(&format!("wrote {}/stability.csv and .md", out.display()));
+            let failed: Vec<_> = results
+                .iter()
+                .filter(|r| !r.passed())
+                .map(|r| r.name.as_str())
+                .collect();
+            if failed.is_empty() {
+                Ok(())
+            } else {
+                Err(format!("not as expected: {}", failed.join(", ")))
+            }
+        }
     }
 }
 

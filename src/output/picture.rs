@@ -223,3 +223,106 @@ fn draw_forces(
     root.present()?;
     Ok(())
 }
+
+/// Log–log plot of the study's errors against wall time: one panel per Re and quantity (St,
+/// mean Cd, Cl amplitude; errors against the published values), one curve per method.
+pub fn error_vs_time_png(rows: &[crate::study::error_vs_time::Row], path: &Path) -> io::Result<()> {
+    draw_error_vs_time(rows, path)
+        .map_err(|e| io::Error::other(format!("plot {}: {e}", path.display())))
+}
+
+fn draw_error_vs_time(
+    rows: &[crate::study::error_vs_time::Row],
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut res: Vec<f64> = Vec::new();
+    for r in rows {
+        if !res.contains(&r.re) {
+            res.push(r.re);
+        }
+    }
+    let panels_y = res.len().max(1);
+    let root = BitMapBackend::new(path, (1200, 380 * panels_y as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        "error against wall time (relative to published values; log-log)",
+        ("sans-serif", 18),
+    )?;
+    let panels = root.split_evenly((panels_y, 3));
+    let floor = 1e-4;
+    let ok: Vec<_> = rows
+        .iter()
+        .filter(|r| r.status == "ok" && r.wall_seconds.is_some_and(|w| w > 0.0))
+        .collect();
+    let (w_lo, w_hi) = ok
+        .iter()
+        .filter_map(|r| r.wall_seconds)
+        .fold((f64::MAX, f64::MIN), |(a, b), w| (a.min(w), b.max(w)));
+    let (w_lo, w_hi) = if w_lo < w_hi {
+        (w_lo / 1.5, w_hi * 1.5)
+    } else {
+        (0.1, 10.0)
+    };
+    let names = ["St", "mean Cd", "Cl amplitude"];
+    for (i, re) in res.iter().enumerate() {
+        for q in 0..3 {
+            let area = &panels[i * 3 + q];
+            let errs: Vec<f64> = ok
+                .iter()
+                .filter(|r| r.re == *re)
+                .filter_map(|r| r.err[q])
+                .map(|e| e.max(floor))
+                .collect();
+            let e_hi = errs.iter().copied().fold(floor * 10.0, f64::max) * 2.0;
+            let e_lo = errs.iter().copied().fold(e_hi, f64::min) / 2.0;
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("Re = {re}: {}", names[q]), ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(32)
+                .y_label_area_size(58)
+                .build_cartesian_2d((w_lo..w_hi).log_scale(), (e_lo..e_hi).log_scale())?;
+            chart
+                .configure_mesh()
+                .x_desc("wall seconds")
+                .y_desc("relative error")
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .draw()?;
+            for (method, color) in [
+                ("single", RGBColor(40, 80, 160)),
+                ("multi", RGBColor(190, 50, 40)),
+            ] {
+                let mut pts: Vec<(f64, f64, f64)> = ok
+                    .iter()
+                    .filter(|r| r.re == *re && r.method == method)
+                    .filter_map(|r| Some((r.wall_seconds?, r.err[q]?.max(floor), r.resolution)))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                chart
+                    .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), &color))?
+                    .label(method)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+                chart.draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
+                )?;
+                chart.draw_series(pts.iter().map(|p| {
+                    Text::new(
+                        format!("{:.0}", p.2),
+                        (p.0, p.1),
+                        ("sans-serif", 11).into_font().color(&color),
+                    )
+                }))?;
+            }
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .draw()?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,920 @@
+//! Stiff and extreme cases: each states what a sound solver must do and measures what this
+//! one does. `karman study stability` runs the full sizes and writes `stability.csv` and
+//! `stability.md`; `tests/stability.rs` runs every case at its quick size.
+//!
+//! The co-simulation cases drive [`Simulation`] through the calls the FMU's `fmi2DoStep`
+//! and `fmi2SetReal` map onto (`advance`, `set_inflow`, `set_frame_acceleration`); the FMU's
+//! own refusals are tested through fmpy in `tests/python`.
+
+use crate::particles::Kind;
+use crate::scene::Scene;
+use crate::solver::{SimError, Simulation};
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// How long a case runs: `Quick` for the tests, `Full` for the documented suite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Size {
+    Quick,
+    Full,
+}
+
+/// What a case measured: whether the expectation held, and the figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub passed: bool,
+    /// "name = value" figures, in the order measured.
+    pub figures: Vec<(String, f64)>,
+    /// One line on what happened.
+    pub note: String,
+}
+
+impl Outcome {
+    pub fn figure(&self, name: &str) -> Option<f64> {
+        self.figures.iter().find(|(n, _)| n == name).map(|f| f.1)
+    }
+}
+
+/// A case of the suite.
+pub struct Case {
+    pub name: &'static str,
+    pub group: &'static str,
+    pub expectation: &'static str,
+    pub run: fn(Size) -> Result<Outcome, String>,
+}
+
+/// All cases, in the order of the issue: stiff, extreme, co-simulation, resolution, determinism.
+pub fn cases() -> Vec<Case> {
+    vec![
+        Case { name: "re1", group: "stiff", run: re1,
+            expectation: "stable; Δt set by the viscous limit 0.125 h²/ν; steady (Cl amplitude < 0.05 after a 0.5 D/U moving average, which the step-to-step particle noise does not survive); Cd above Tritton's unconfined 10.5 (the 10 D periodic height blocks the stream) and below 3× it" },
+        Case { name: "re10", group: "stiff", run: re10,
+            expectation: "stable and steady (smoothed Cl amplitude < 0.05, as for re1); Cd above Tritton's unconfined 2.9 and below 2× it" },
+        Case { name: "re1e5", group: "extreme", run: re1e5,
+            expectation: "no NaN; density error below solver.density_error_limit; no voids or clumps behind the cylinder: nearest-neighbour distance ≥ 0.5 d, largest gap ≤ 1.5 d, spread (cv) ≤ 0.25" },
+        Case { name: "impulsive-start", group: "extreme", run: impulsive_start,
+            expectation: "inflow 0 → 1 in one step (no ramp): stable, density error below the limit, Cd finite and positive after the start" },
+        Case { name: "inflow-jump", group: "extreme", run: inflow_jump,
+            expectation: "inflow 1 → 3 in one step: stable; Δt within the CFL limit C h / 3 of the new speed; density error below the limit" },
+        Case { name: "inflow-reversal", group: "extreme", run: inflow_reversal,
+            expectation: "inflow 1 → −1: a clear refusal (the inflow strip cannot turn into an outflow), the state unchanged, the run going on" },
+        Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
+            expectation: "a = 100 U²/D: Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 15 %" },
+        Case { name: "long-communication-step", group: "co-simulation", run: long_step,
+            expectation: "one call advancing h = 5 with Δt ≤ 0.005 (0.5 at the quick size): exact end time, at least ⌈h/Δt⌉ sub-steps, none above the limit, stable" },
+        Case { name: "tiny-communication-step", group: "co-simulation", run: tiny_step,
+            expectation: "h = 1e-9: one sub-step, the end time exact, forces finite" },
+        Case { name: "zero-and-negative-step", group: "co-simulation", run: zero_negative_step,
+            expectation: "h = 0 and h = −0.1: refused with an error naming the value; the state unchanged" },
+        Case { name: "non-finite-inputs", group: "co-simulation", run: non_finite_inputs,
+            expectation: "NaN / ±Inf inflow, frame acceleration or step: refused; the state unchanged; the next step runs" },
+        Case { name: "unstable-step-rollback", group: "co-simulation", run: unstable_rollback,
+            expectation: "a step beyond the density error bound: reported with its cause, the state left at the start of the failed step, nothing NaN" },
+        Case { name: "coarse-5-per-diameter", group: "resolution", run: coarse,
+            expectation: "D/d = 5: stable; Cd between 0.5 and 3 once the start-up is over (full size)" },
+        Case { name: "finest-in-10-minutes", group: "resolution", run: finest,
+            expectation: "D/d = 20 (≈120,000 particles): stable; measured cost and what 10 minutes buy" },
+        Case { name: "threads-1-vs-2", group: "determinism", run: threads,
+            expectation: "1 and 2 threads give bitwise-equal forces" },
+    ]
+}
+
+/// One row of the suite's table.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    pub name: String,
+    pub group: String,
+    pub expectation: String,
+    pub outcome: Result<Outcome, String>,
+    pub wall_seconds: f64,
+}
+
+impl CaseResult {
+    pub fn passed(&self) -> bool {
+        self.outcome.as_ref().is_ok_and(|o| o.passed)
+    }
+}
+
+/// Run the cases whose names are in `only` (all when empty).
+pub fn run(size: Size, only: &[String], log: &dyn Fn(&str)) -> Result<Vec<CaseResult>, String> {
+    let all = cases();
+    for name in only {
+        if !all.iter().any(|c| c.name == name) {
+            let names: Vec<_> = all.iter().map(|c| c.name).collect();
+            return Err(format!(
+                "no stability case `{name}` (cases: {})",
+                names.join(", ")
+            ));
+        }
+    }
+    let mut results = Vec::new();
+    for case in all
+        .iter()
+        .filter(|c| only.is_empty() || only.iter().any(|n| n == c.name))
+    {
+        log(&format!("{}: running", case.name));
+        let t0 = Instant::now();
+        let outcome = (case.run)(size);
+        let r = CaseResult {
+            name: case.name.into(),
+            group: case.group.into(),
+            expectation: case.expectation.into(),
+            outcome,
+            wall_seconds: t0.elapsed().as_secs_f64(),
+        };
+        log(&format!(
+            "{}: {} in {:.1} s — {}",
+            case.name,
+            if r.passed() {
+                "as expected"
+            } else {
+                "NOT as expected"
+            },
+            r.wall_seconds,
+            describe(&r)
+        ));
+        results.push(r);
+    }
+    Ok(results)
+}
+
+fn figures_text(o: &Outcome) -> String {
+    o.figures
+        .iter()
+        .map(|(n, v)| format!("{n} = {}", short(*v)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn short(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.4}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+fn describe(r: &CaseResult) -> String {
+    match &r.outcome {
+        Ok(o) => format!("{}; {}", o.note, figures_text(o)),
+        Err(e) => format!("error: {e}"),
+    }
+}
+
+/// The suite's table in Markdown: case, expectation, outcome, figures.
+pub fn markdown(results: &[CaseResult]) -> String {
+    let mut s = String::from(
+        "| case | group | expectation | outcome | figures | wall s |\n|---|---|---|---|---|---|\n",
+    );
+    for r in results {
+        let (outcome, figures) = match &r.outcome {
+            Ok(o) => (
+                format!(
+                    "{}: {}",
+                    if o.passed {
+                        "as expected"
+                    } else {
+                        "**not as expected**"
+                    },
+                    o.note
+                ),
+                figures_text(o),
+            ),
+            Err(e) => (format!("**error**: {e}"), String::new()),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.1} |",
+            r.name, r.group, r.expectation, outcome, figures, r.wall_seconds
+        );
+    }
+    s
+}
+
+/// The suite as CSV: case,group,passed,expectation,note,figures,wall_seconds.
+pub fn write_csv(results: &[CaseResult], path: &std::path::Path) -> Result<(), String> {
+    let fail = |e: csv::Error| format!("cannot write {}: {e}", path.display());
+    let mut w = csv::Writer::from_path(path).map_err(fail)?;
+    w.write_record([
+        "case",
+        "group",
+        "passed",
+        "expectation",
+        "note",
+        "figures",
+        "wall_seconds",
+    ])
+    .map_err(fail)?;
+    for r in results {
+        let (note, figures) = match &r.outcome {
+            Ok(o) => (o.note.clone(), figures_text(o)),
+            Err(e) => (format!("error: {e}"), String::new()),
+        };
+        w.write_record([
+            r.name.clone(),
+            r.group.clone(),
+            r.passed().to_string(),
+            r.expectation.clone(),
+            note,
+            figures,
+            format!("{:.2}", r.wall_seconds),
+        ])
+        .map_err(fail)?;
+    }
+    w.flush()
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+// ---- scenes ---------------------------------------------------------------------------------
+
+/// `seed-single` with overrides; `compact` shrinks it to a 9 × 5 D box with the probe at (3, 0).
+fn scene(compact: bool, set: &[&str]) -> Result<Scene, String> {
+    let mut all: Vec<String> = Vec::new();
+    if compact {
+        all.extend(
+            [
+                "domain.x_min=-3.0",
+                "domain.x_max=6.0",
+                "domain.y_min=-2.5",
+                "domain.y_max=2.5",
+                "probes=[{x=3.0, y=0.0}]",
+            ]
+            .map(String::from),
+        );
+    }
+    all.extend(set.iter().map(|s| s.to_string()));
+    Scene::load("seed-single")
+        .and_then(|s| s.with_overrides(&all))
+        .map_err(|e| e.to_string())
+}
+
+fn sim(scene: &Scene) -> Result<Simulation, String> {
+    Simulation::new(scene).map_err(|e| e.to_string())
+}
+
+/// Figures gathered over a stretch of a run.
+#[derive(Debug, Default)]
+struct Record {
+    t: Vec<f64>,
+    dt: Vec<f64>,
+    fx: Vec<f64>,
+    cd: Vec<f64>,
+    cl: Vec<f64>,
+    max_density_error: f64,
+}
+
+impl Record {
+    /// Mean over t ≥ from.
+    fn mean(&self, v: &[f64], from: f64) -> f64 {
+        let w: Vec<f64> = self
+            .t
+            .iter()
+            .zip(v)
+            .filter(|(&t, _)| t >= from)
+            .map(|(_, &x)| x)
+            .collect();
+        w.iter().sum::<f64>() / w.len().max(1) as f64
+    }
+    /// √2 × rms about the mean over t ≥ from of `v` averaged over a sliding window of
+    /// `width` in time: shedding survives it, the step-to-step particle noise does not.
+    fn smoothed_amplitude(&self, v: &[f64], from: f64, width: f64) -> f64 {
+        let mut smoothed = Vec::new();
+        let (mut lo, mut sum) = (0, 0.0);
+        for hi in 0..v.len() {
+            sum += v[hi];
+            while self.t[hi] - self.t[lo] > width {
+                sum -= v[lo];
+                lo += 1;
+            }
+            if self.t[hi] - width >= from {
+                smoothed.push(sum / (hi - lo + 1) as f64);
+            }
+        }
+        let m = smoothed.iter().sum::<f64>() / smoothed.len().max(1) as f64;
+        let var =
+            smoothed.iter().map(|x| (x - m).powi(2)).sum::<f64>() / smoothed.len().max(1) as f64;
+        (2.0 * var).sqrt()
+    }
+    /// √2 × rms about the mean over t ≥ from.
+    fn amplitude(&self, v: &[f64], from: f64) -> f64 {
+        let m = self.mean(v, from);
+        let w: Vec<f64> = self
+            .t
+            .iter()
+            .zip(v)
+            .filter(|(&t, _)| t >= from)
+            .map(|(_, &x)| (x - m).powi(2))
+            .collect();
+        (2.0 * w.iter().sum::<f64>() / w.len().max(1) as f64).sqrt()
+    }
+}
+
+/// Step to `t_end`, recording; an unstable step is returned as the error.
+fn run_to(sim: &mut Simulation, t_end: f64, rec: &mut Record) -> Result<(), String> {
+    while sim.time() < t_end - 1e-9 {
+        let r = sim.step().map_err(|e| e.to_string())?;
+        rec.t.push(sim.time());
+        rec.dt.push(r.dt);
+        rec.fx.push(r.force.fx);
+        rec.cd.push(r.force.cd);
+        rec.cl.push(r.force.cl);
+        rec.max_density_error = rec.max_density_error.max(r.relaxation.max_error);
+    }
+    Ok(())
+}
+
+fn fig(name: &str, v: f64) -> (String, f64) {
+    (name.to_string(), v)
+}
+
+// ---- stiff ----------------------------------------------------------------------------------
+
+fn low_re(size: Size, re: f64, published_cd: f64, max_factor: f64) -> Result<Outcome, String> {
+    let (compact, t_end) = match size {
+        Size::Quick => (true, 1.0),
+        Size::Full => (false, if re < 5.0 { 10.0 } else { 30.0 }),
+    };
+    let re_set = format!("fluid.re={re:?}");
+    let sc = scene(
+        compact,
+        &[&re_set, "particles.spacing=0.2", "output.vtk_interval=0.0"],
+    )?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t_end, &mut rec)?;
+    let h = s.parameters().h_min;
+    let viscous = 0.125 * h * h / s.parameters().nu;
+    let dt = *rec.dt.last().unwrap_or(&0.0);
+    let from = 0.8 * t_end;
+    let cd = rec.mean(&rec.cd, from);
+    let cl_amp = rec.amplitude(&rec.cl, from);
+    // Steady: no shedding. The raw Cl carries the particles' step-to-step noise (reported);
+    // a shedding period at Re ≤ 10 would be ≳ 5 D/U, far longer than the 0.5 window.
+    let cl_smooth = rec.smoothed_amplitude(&rec.cl, 0.5 * t_end, 0.5);
+    let viscous_sets_dt = viscous < sc.time.dt_max;
+    let steady = cl_smooth < 0.05;
+    let plausible = match size {
+        Size::Quick => cd.is_finite() && cd > 0.0,
+        Size::Full => cd > published_cd && cd < max_factor * published_cd,
+    };
+    let dt_ok = !viscous_sets_dt || (dt - viscous).abs() <= 1e-9 * viscous;
+    Ok(Outcome {
+        passed: steady && plausible && dt_ok,
+        figures: vec![
+            fig("dt", dt),
+            fig("viscous_limit", viscous),
+            fig("cd_mean", cd),
+            fig("cd_over_published", cd / published_cd),
+            fig("cl_amplitude", cl_amp),
+            fig("cl_amplitude_smoothed", cl_smooth),
+            fig("max_density_error", rec.max_density_error),
+            fig("t_end", t_end),
+        ],
+        note: format!(
+            "Δt = {} ({}), Cd = {cd:.3} over t ≥ {from}",
+            short(dt),
+            if viscous_sets_dt {
+                "viscous limit"
+            } else {
+                "scene's dt_max"
+            }
+        ),
+    })
+}
+
+fn re1(size: Size) -> Result<Outcome, String> {
+    low_re(size, 1.0, 10.5, 3.0)
+}
+
+fn re10(size: Size) -> Result<Outcome, String> {
+    low_re(size, 10.0, 2.9, 2.0)
+}
+
+// ---- extreme --------------------------------------------------------------------------------
+
+/// Disorder of the particles behind the cylinder, in units of the particle spacing d:
+/// nearest-neighbour distances (smallest, and their spread σ/mean) and the largest gap (the
+/// largest distance from a sample point of a d/2 grid to its nearest particle; a square
+/// lattice has 0.71).
+pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 3]> {
+    let scene = sim.scene();
+    let c = scene.cylinder.as_ref()?;
+    let d = scene.particles.spacing;
+    let r = 0.5 * c.diameter;
+    let (x0, x1) = (
+        c.center[0] + r + 2.0 * d,
+        (c.center[0] + 6.0 * c.diameter).min(scene.domain.x_max - 3.0 * d),
+    );
+    let (y0, y1) = (
+        (c.center[1] - 2.0 * c.diameter).max(scene.domain.y_min),
+        (c.center[1] + 2.0 * c.diameter).min(scene.domain.y_max),
+    );
+    let ps = sim.particles();
+    let cell = 2.0 * d;
+    let key = |x: f64, y: f64| ((x / cell).floor() as i64, (y / cell).floor() as i64);
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+    for i in 0..ps.len() {
+        grid.entry(key(ps.x[i], ps.y[i])).or_default().push(i);
+    }
+    let nearest = |x: f64, y: f64, skip: Option<usize>| -> f64 {
+        let (cx, cy) = key(x, y);
+        let mut best = f64::INFINITY;
+        for gx in cx - 1..=cx + 1 {
+            for gy in cy - 1..=cy + 1 {
+                for &j in grid.get(&(gx, gy)).map_or(&[][..], |v| &v[..]) {
+                    if Some(j) != skip {
+                        best = best.min((ps.x[j] - x).hypot(ps.y[j] - y));
+                    }
+                }
+            }
+        }
+        best.min(cell)
+    };
+    let inside = |x: f64, y: f64| x >= x0 && x <= x1 && y >= y0 && y <= y1;
+    let nn: Vec<f64> = (0..ps.len())
+        .filter(|&i| ps.kind[i] == Kind::Fluid && inside(ps.x[i], ps.y[i]))
+        .map(|i| nearest(ps.x[i], ps.y[i], Some(i)))
+        .collect();
+    if nn.len() < 2 {
+        return None;
+    }
+    let mean = nn.iter().sum::<f64>() / nn.len() as f64;
+    let sd = (nn.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / nn.len() as f64).sqrt();
+    let min = nn.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut gap: f64 = 0.0;
+    let step = 0.5 * d;
+    let mut y = y0;
+    while y <= y1 {
+        let mut x = x0;
+        while x <= x1 {
+            gap = gap.max(nearest(x, y, None));
+            x += step;
+        }
+        y += step;
+    }
+    Some([min / d, sd / mean, gap / d])
+}
+
+fn re1e5(size: Size) -> Result<Outcome, String> {
+    let (compact, spacing, t_end) = match size {
+        Size::Quick => (true, "particles.spacing=0.2", 2.0),
+        Size::Full => (false, "particles.spacing=0.1", 30.0),
+    };
+    let sc = scene(
+        compact,
+        &["fluid.re=100000.0", spacing, "output.vtk_interval=0.0"],
+    )?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t_end, &mut rec)?;
+    let [min_nn, cv, gap] = wake_disorder(&s).ok_or("no fluid particles behind the cylinder")?;
+    let limit = sc.solver.density_error_limit;
+    let finite = rec.cd.iter().chain(&rec.cl).all(|v| v.is_finite());
+    Ok(Outcome {
+        passed: finite
+            && rec.max_density_error < limit
+            && min_nn >= 0.5
+            && gap <= 1.5
+            && cv <= 0.25,
+        figures: vec![
+            fig("t_end", t_end),
+            fig("max_density_error", rec.max_density_error),
+            fig("min_nn_over_d", min_nn),
+            fig("nn_cv", cv),
+            fig("max_gap_over_d", gap),
+            fig("cd_mean", rec.mean(&rec.cd, 0.5 * t_end)),
+        ],
+        note: format!("ran to t = {t_end}; wake disorder measured at the end"),
+    })
+}
+
+fn impulsive_start(size: Size) -> Result<Outcome, String> {
+    let t_end = if size == Size::Quick { 0.3 } else { 3.0 };
+    let sc = scene(true, &["inflow.ramp_time=0.0", "output.vtk_interval=0.0"])?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t_end, &mut rec)?;
+    let first = rec.max_density_error;
+    let cd = rec.mean(&rec.cd, 0.5 * t_end);
+    Ok(Outcome {
+        passed: rec.max_density_error < sc.solver.density_error_limit && cd.is_finite() && cd > 0.0,
+        figures: vec![
+            fig("max_density_error", first),
+            fig("cd_mean_second_half", cd),
+            fig("t_end", t_end),
+        ],
+        note: "inflow 1 from the first step".into(),
+    })
+}
+
+fn inflow_jump(size: Size) -> Result<Outcome, String> {
+    let (t_jump, t_end) = if size == Size::Quick {
+        (0.3, 0.6)
+    } else {
+        (3.0, 6.0)
+    };
+    let sc = scene(true, &["inflow.ramp_time=0.2", "output.vtk_interval=0.0"])?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t_jump, &mut rec)?;
+    let dt_before = *rec.dt.last().unwrap_or(&0.0);
+    let err_before = rec.max_density_error;
+    s.set_inflow(3.0, 0.0).map_err(|e| e.to_string())?;
+    let mut after = Record::default();
+    run_to(&mut s, t_end, &mut after)?;
+    let dt_after = after.dt.iter().copied().fold(f64::INFINITY, f64::min);
+    // The advective limit at the new inflow speed alone (the flow near the cylinder is faster).
+    let cfl_limit = sc.time.cfl * s.parameters().h_min / 3.0;
+    let limit = sc.solver.density_error_limit;
+    Ok(Outcome {
+        passed: after.max_density_error < limit && dt_after <= cfl_limit * (1.0 + 1e-9),
+        figures: vec![
+            fig("dt_before", dt_before),
+            fig("dt_after_min", dt_after),
+            fig("cfl_limit_at_u_3", cfl_limit),
+            fig("max_density_error_before", err_before),
+            fig("max_density_error_after", after.max_density_error),
+            fig(
+                "fx_mean_after",
+                after.mean(&after.fx, t_jump + 0.5 * (t_end - t_jump)),
+            ),
+        ],
+        note: format!("jump at t = {t_jump}, run on to t = {t_end}"),
+    })
+}
+
+fn inflow_reversal(size: Size) -> Result<Outcome, String> {
+    let t1 = if size == Size::Quick { 0.1 } else { 1.0 };
+    let sc = scene(true, &["output.vtk_interval=0.0"])?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t1, &mut rec)?;
+    let before = s.save_state();
+    let refusal = s.set_inflow(-1.0, 0.0);
+    let unchanged = s.save_state() == before;
+    let next = s.step();
+    let message = match &refusal {
+        Err(e) => e.to_string(),
+        Ok(()) => "accepted".into(),
+    };
+    Ok(Outcome {
+        passed: matches!(refusal, Err(SimError::InvalidArgument(_))) && unchanged && next.is_ok(),
+        figures: vec![fig("state_unchanged", unchanged as u8 as f64)],
+        note: format!(
+            "refused: “{message}”; the next step {}",
+            if next.is_ok() { "ran" } else { "failed" }
+        ),
+    })
+}
+
+fn frame_acceleration(size: Size) -> Result<Outcome, String> {
+    let a = 100.0;
+    let (t1, t2) = if size == Size::Quick {
+        (0.5, 0.8)
+    } else {
+        (4.0, 6.0)
+    };
+    let sc = scene(
+        true,
+        &[
+            "fluid.re=20.0",
+            "inflow.ramp_time=0.2",
+            "output.vtk_interval=0.0",
+        ],
+    )?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t1, &mut rec)?;
+    let window = 0.25 * (t2 - t1);
+    let fx_before = rec.mean(&rec.fx, t1 - window);
+    s.set_frame_acceleration(a, 0.0)
+        .map_err(|e| e.to_string())?;
+    let mut after = Record::default();
+    run_to(&mut s, t2, &mut after)?;
+    let fx_after = after.mean(&after.fx, t2 - window);
+    let c = sc.cylinder.as_ref().ok_or("no cylinder")?;
+    let expected = sc.fluid.density * std::f64::consts::PI * c.diameter.powi(2) / 4.0 * a;
+    let ratio = (fx_after - fx_before) / expected;
+    let h = s.parameters().h_min;
+    let body_limit = 0.25 * (h / a).sqrt();
+    let dt = after.dt.iter().copied().fold(f64::INFINITY, f64::min);
+    Ok(Outcome {
+        passed: after.max_density_error < sc.solver.density_error_limit
+            && (ratio - 1.0).abs() <= 0.15
+            && dt <= body_limit * (1.0 + 1e-9),
+        figures: vec![
+            fig("a", a),
+            fig("dt", dt),
+            fig("body_force_limit", body_limit),
+            fig("fx_before", fx_before),
+            fig("fx_after", fx_after),
+            fig("delta_fx_over_froude_krylov", ratio),
+            fig("max_density_error", after.max_density_error),
+        ],
+        note: format!("a = {a} from t = {t1}, Fx averaged over the last {window} of each stretch"),
+    })
+}
+
+// ---- co-simulation --------------------------------------------------------------------------
+
+fn cosim_scene(dt_max: f64) -> Result<Scene, String> {
+    let dt = format!("time.dt_max={dt_max:?}");
+    scene(
+        true,
+        &["particles.spacing=0.2", &dt, "output.vtk_interval=0.0"],
+    )
+}
+
+fn long_step(size: Size) -> Result<Outcome, String> {
+    let h = if size == Size::Quick { 0.5 } else { 5.0 };
+    let dt_max = 0.005;
+    let mut s = sim(&cosim_scene(dt_max)?)?;
+    let t0 = s.time();
+    let reports = s.advance(h).map_err(|e| e.to_string())?;
+    let largest = reports.iter().map(|r| r.dt).fold(0.0, f64::max);
+    let expected_steps = (h / dt_max).ceil() as usize;
+    let f = s.force();
+    Ok(Outcome {
+        passed: s.time() == t0 + h
+            && reports.len() >= expected_steps
+            && largest <= dt_max * (1.0 + 1e-12)
+            && f.cd.is_finite(),
+        figures: vec![
+            fig("h", h),
+            fig("sub_steps", reports.len() as f64),
+            fig("largest_sub_step", largest),
+            fig("end_time", s.time()),
+            fig("cd", f.cd),
+        ],
+        note: "one advance() call, as one fmi2DoStep".into(),
+    })
+}
+
+fn tiny_step(_size: Size) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(0.01)?)?;
+    s.advance(0.2).map_err(|e| e.to_string())?;
+    let t0 = s.time();
+    let reports = s.advance(1e-9).map_err(|e| e.to_string())?;
+    let f = s.force();
+    Ok(Outcome {
+        passed: reports.len() == 1 && s.time() == t0 + 1e-9 && f.fx.is_finite() && f.fy.is_finite(),
+        figures: vec![
+            fig("sub_steps", reports.len() as f64),
+            fig("time_advanced", s.time() - t0),
+            fig("max_density_error", reports[0].relaxation.max_error),
+            fig("cd", f.cd),
+        ],
+        note: "h = 1e-9 after t = 0.2".into(),
+    })
+}
+
+fn zero_negative_step(_size: Size) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(0.01)?)?;
+    s.advance(0.05).map_err(|e| e.to_string())?;
+    let before = s.save_state();
+    let zero = s.advance(0.0);
+    let negative = s.advance(-0.1);
+    let unchanged = s.save_state() == before;
+    let refused = |r: &Result<_, SimError>| matches!(r, Err(SimError::InvalidArgument(_)));
+    let msg = |r: &Result<Vec<_>, SimError>| {
+        r.as_ref()
+            .err()
+            .map_or("accepted".to_string(), |e| e.to_string())
+    };
+    Ok(Outcome {
+        passed: refused(&zero) && refused(&negative) && unchanged,
+        figures: vec![fig("state_unchanged", unchanged as u8 as f64)],
+        note: format!("h = 0: “{}”; h = −0.1: “{}”", msg(&zero), msg(&negative)),
+    })
+}
+
+fn non_finite_inputs(_size: Size) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(0.01)?)?;
+    s.advance(0.05).map_err(|e| e.to_string())?;
+    let before = s.save_state();
+    let (nan, inf) = (f64::NAN, f64::INFINITY);
+    let attempts: Vec<(&str, bool)> = vec![
+        ("inflow_u = NaN", s.set_inflow(nan, 0.0).is_err()),
+        ("inflow_v = Inf", s.set_inflow(1.0, inf).is_err()),
+        (
+            "frame_ax = NaN",
+            s.set_frame_acceleration(nan, 0.0).is_err(),
+        ),
+        (
+            "frame_ay = −Inf",
+            s.set_frame_acceleration(0.0, -inf).is_err(),
+        ),
+        ("h = NaN", s.advance(nan).is_err()),
+        ("h = Inf", s.advance(inf).is_err()),
+    ];
+    let unchanged = s.save_state() == before;
+    let next = s.step().map(|r| r.force.cd.is_finite()).unwrap_or(false);
+    let refused = attempts.iter().filter(|a| a.1).count();
+    let accepted: Vec<&str> = attempts.iter().filter(|a| !a.1).map(|a| a.0).collect();
+    Ok(Outcome {
+        passed: accepted.is_empty() && unchanged && next,
+        figures: vec![
+            fig("refused", refused as f64),
+            fig("of", attempts.len() as f64),
+            fig("state_unchanged", unchanged as u8 as f64),
+        ],
+        note: if accepted.is_empty() {
+            "all refused; the next step ran".into()
+        } else {
+            format!("accepted: {}", accepted.join(", "))
+        },
+    })
+}
+
+fn unstable_rollback(_size: Size) -> Result<Outcome, String> {
+    // An impulsive start with a bound far below the first step's density error.
+    let sc = scene(
+        true,
+        &[
+            "particles.spacing=0.2",
+            "inflow.ramp_time=0.0",
+            "solver.density_error_limit=0.001",
+            "output.vtk_interval=0.0",
+        ],
+    )?;
+    let mut s = sim(&sc)?;
+    let before = s.save_state();
+    let result = s.step();
+    let unchanged = s.save_state() == before;
+    let f = s.force();
+    let cause = match &result {
+        Err(SimError::Unstable { cause, .. }) => cause.clone(),
+        Err(e) => format!("other error: {e}"),
+        Ok(_) => "the step passed".into(),
+    };
+    Ok(Outcome {
+        passed: matches!(result, Err(SimError::Unstable { .. })) && unchanged && f.fx.is_finite(),
+        figures: vec![
+            fig("state_unchanged", unchanged as u8 as f64),
+            fig("fx_after", f.fx),
+        ],
+        note: format!("“{cause}”"),
+    })
+}
+
+// ---- resolution -----------------------------------------------------------------------------
+
+fn coarse(size: Size) -> Result<Outcome, String> {
+    let (compact, t_end) = if size == Size::Quick {
+        (true, 1.0)
+    } else {
+        (false, 30.0)
+    };
+    let sc = scene(
+        compact,
+        &[
+            "fluid.re=100.0",
+            "particles.spacing=0.2",
+            "output.vtk_interval=0.0",
+        ],
+    )?;
+    let mut s = sim(&sc)?;
+    let mut rec = Record::default();
+    run_to(&mut s, t_end, &mut rec)?;
+    let cd = rec.mean(&rec.cd, 0.5 * t_end);
+    Ok(Outcome {
+        // The quick run ends inside the start-up ramp, whose acceleration adds to the drag.
+        passed: rec.max_density_error < sc.solver.density_error_limit
+            && cd.is_finite()
+            && (size == Size::Quick || (cd > 0.5 && cd < 3.0)),
+        figures: vec![
+            fig("particles", s.fluid_count() as f64),
+            fig("cd_mean_second_half", cd),
+            fig("max_density_error", rec.max_density_error),
+            fig("t_end", t_end),
+        ],
+        note: format!("Re = 100, D/d = 5, to t = {t_end}"),
+    })
+}
+
+fn finest(size: Size) -> Result<Outcome, String> {
+    // Quick: D/d = 14 for three steps; full: D/d = 20 for 30 steps on the seed's domain.
+    let (spacing, steps) = if size == Size::Quick {
+        ("particles.spacing=0.07", 3)
+    } else {
+        ("particles.spacing=0.05", 30)
+    };
+    let sc = scene(
+        size == Size::Quick,
+        &[
+            spacing,
+            "inflow.ramp_time=0.0",
+            "initial.velocity=\"inflow\"",
+            "output.vtk_interval=0.0",
+        ],
+    )?;
+    let t0 = Instant::now();
+    let mut s = sim(&sc)?;
+    let setup = t0.elapsed().as_secs_f64();
+    let mut rec = Record::default();
+    s.step().map_err(|e| e.to_string())?; // warm-up
+    let t1 = Instant::now();
+    for _ in 0..steps {
+        let r = s.step().map_err(|e| e.to_string())?;
+        rec.max_density_error = rec.max_density_error.max(r.relaxation.max_error);
+        rec.cd.push(r.force.cd);
+    }
+    let per_step = t1.elapsed().as_secs_f64() / steps as f64;
+    let n = s.fluid_count() as f64;
+    let dt = s.stable_time_step();
+    Ok(Outcome {
+        passed: rec.max_density_error < sc.solver.density_error_limit
+            && rec.cd.iter().all(|c| c.is_finite()),
+        figures: vec![
+            fig("particles", n),
+            fig("setup_seconds", setup),
+            fig("seconds_per_step", per_step),
+            fig("particle_steps_per_second", n / per_step),
+            fig("steps_in_600_s", 600.0 / per_step),
+            fig("simulated_time_in_600_s", 600.0 / per_step * dt),
+            fig("peak_memory_mib", peak_memory_mib().unwrap_or(f64::NAN)),
+        ],
+        note: format!(
+            "{steps} steps from a uniform start, {} threads",
+            rayon::current_num_threads()
+        ),
+    })
+}
+
+/// Peak resident memory of this process (Linux), MiB.
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+// ---- determinism ----------------------------------------------------------------------------
+
+fn threads(size: Size) -> Result<Outcome, String> {
+    let steps = if size == Size::Quick { 10 } else { 50 };
+    let sc = scene(true, &["output.vtk_interval=0.0"])?;
+    let forces = |threads: usize| -> Result<Vec<[f64; 2]>, String> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| e.to_string())?;
+        pool.install(|| {
+            let mut s = sim(&sc)?;
+            (0..steps)
+                .map(|_| {
+                    s.step()
+                        .map(|r| [r.force.fx, r.force.fy])
+                        .map_err(|e| e.to_string())
+                })
+                .collect()
+        })
+    };
+    let (one, two) = (forces(1)?, forces(2)?);
+    let equal = one
+        .iter()
+        .zip(&two)
+        .all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits());
+    Ok(Outcome {
+        passed: equal && one.len() == steps,
+        figures: vec![
+            fig("steps", steps as f64),
+            fig("bitwise_equal", equal as u8 as f64),
+        ],
+        note: "Fx and Fy of every step compared by their bits".into(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_lattice_has_no_disorder() {
+        let sc = scene(
+            true,
+            &["particles.spacing=0.2", "initial.velocity=\"inflow\""],
+        )
+        .unwrap();
+        let s = sim(&sc).unwrap();
+        let [min_nn, cv, gap] = wake_disorder(&s).unwrap();
+        assert!((min_nn - 1.0).abs() < 1e-6, "{min_nn}");
+        assert!(cv < 1e-6, "{cv}");
+        assert!((gap - 0.5f64.sqrt()).abs() < 0.05, "{gap}");
+    }
+
+    #[test]
+    fn figures_are_found_by_name() {
+        let o = Outcome {
+            passed: true,
+            figures: vec![fig("a", 1.0)],
+            note: String::new(),
+        };
+        assert_eq!(o.figure("a"), Some(1.0));
+        assert_eq!(o.figure("b"), None);
+    }
+}
