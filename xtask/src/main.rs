@@ -79,6 +79,17 @@ fn test() -> Result<(), String> {
             }
         }
     }
+    // The stability suite's command line (its cases are tests/stability.rs), on two cases.
+    let stability = smoke.join("stability");
+    run(Command::new(root().join("target/release/karman"))
+        .args(["study", "stability", "--quick", "--case", "inflow-reversal"])
+        .args(["--case", "non-finite-inputs", "--out"])
+        .arg(&stability))?;
+    for f in ["stability.csv", "stability.md"] {
+        if !stability.join(f).exists() {
+            return Err(format!("karman study stability wrote no {f}"));
+        }
+    }
     cosimulation_tests()?;
     // The multi-resolution comparison of docs/multiresolution.md, on the smoke runs' frames
     // (the Python environment is the one the co-simulation tests made).
@@ -244,13 +255,15 @@ fn cosimulation_tests() -> Result<(), String> {
         "pytest",
         "meshio",
         "matplotlib",
+        "dask[distributed]",
     ]))?;
     run(Command::new(venv.join("bin/fmpy"))
         .arg("validate")
         .arg(&fmu))?;
     run(Command::new(&python)
         .args(["-m", "pytest", "-q", "tests/python"])
-        .env("KARMAN_FMU", &fmu))?;
+        .env("KARMAN_FMU", &fmu)
+        .env("KARMAN_BIN", root.join("target/release/karman")))?;
     run(Command::new(&python)
         .arg("examples/python/spring_cylinder.py")
         .arg("--fmu")
