@@ -45,6 +45,7 @@ case_tests! {
     large_frame_acceleration => "frame-acceleration",
     long_communication_step => "long-communication-step",
     tiny_communication_step => "tiny-communication-step",
+    force_does_not_depend_on_the_step_size => "step-size-independence",
     zero_and_negative_steps_are_refused => "zero-and-negative-step",
     non_finite_inputs_are_refused => "non-finite-inputs",
     unstable_step_rolls_back => "unstable-step-rollback",

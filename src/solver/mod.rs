@@ -120,7 +120,8 @@ pub(crate) struct Workspace {
     pub vxs: Vec<f64>,
     pub vys: Vec<f64>,
     pub rho_star: Vec<f64>,
-    pub rho_target: Vec<f64>,
+    /// ρ_target − ρⁿ: the density change the step asks for.
+    pub target_change: Vec<f64>,
     pub residual: Vec<f64>,
     pub p: Vec<f64>,
     pub p_boundary: Vec<f64>,
@@ -339,8 +340,9 @@ impl Simulation {
                 break;
             }
             let stable = self.stable_time_step();
-            // Split the remainder evenly rather than leaving a sliver of a last step.
-            let steps = (remaining / stable).ceil().max(1.0);
+            // Split the remainder evenly rather than leaving a sliver of a last step (and do not
+            // split a remainder that exceeds the stable step by rounding only).
+            let steps = (remaining / stable * (1.0 - 1e-12)).ceil().max(1.0);
             let dt = remaining / steps;
             reports.push(self.step_with(dt)?);
         }
@@ -446,8 +448,19 @@ impl Simulation {
             return unstable("density became NaN or infinite".into());
         }
         if r.max_error > self.scene.solver.density_error_limit {
+            // Where: the particle with the largest predicted density error.
+            let (ps, ws, rest) = (&self.particles, &self.workspace, self.params.rho_rest);
+            let worst = (0..ps.len())
+                .filter(|&i| ps.kind[i] == Kind::Fluid)
+                .max_by(|&a, &b| {
+                    let e = |i: usize| (ws.rho_star[i] - rest).abs();
+                    e(a).total_cmp(&e(b))
+                });
+            let at = worst.map_or(String::new(), |i| {
+                format!(" at ({:.3}, {:.3})", ps.x[i], ps.y[i])
+            });
             return unstable(format!(
-                "density error {:.3} exceeds solver.density_error_limit = {}",
+                "density error {:.3}{at} exceeds solver.density_error_limit = {}",
                 r.max_error, self.scene.solver.density_error_limit
             ));
         }

@@ -13,8 +13,10 @@
 //!   of the summation density under shear of the particle lattice, an artefact as large as the
 //!   physical pressure signal that wrecked a Taylor–Green vortex within 30 steps.
 //! * The target is ρ_target = ρⁿ + γ (ρ_rest − ρⁿ): each step removes the fraction γ of the
-//!   density error it starts with (scaled by Δt / Δt_max for steps shorter than the scene's),
-//!   and otherwise asks for a divergence-free motion.
+//!   density error it starts with, and otherwise asks for a divergence-free motion. A step
+//!   shorter than the scene's Δt_max (s = Δt/Δt_max) removes s² γ of the error and keeps the
+//!   share 1 − s of its starting compression rate: its pressure, and the force on the cylinder,
+//!   are those of a full step whatever Δt.
 //! * Corrector (`solver.method`): by default the K iterations are GMRES iterations on the
 //!   step's pressure equation Δt² ρ_i ∇·(∇p/ρ)_i = ρ_target,i − ρ*_i(p = 0) (compact SPH
 //!   Laplacian, two-level preconditioner in `coarse.rs`); `"pcisph"` keeps the plain corrector
@@ -112,11 +114,19 @@ impl Simulation {
         }
         // In a closed or periodic box the mean density cannot change: relax toward it.
         let closed = self.open.is_none();
-        // γ is the share of the density error removed by a step of the scene's Δt; a shorter
-        // step removes proportionally less. Otherwise the correction velocity, ≈ γ·error·h/Δt,
-        // would grow without bound as Δt → 0 (a co-simulation master may ask for h = 1e-9).
-        let gamma = self.scene.solver.density_relaxation * (dt / self.scene.time.dt_max).min(1.0);
+        // A step of the scene's Δt_max removes the share γ of the density error it starts with
+        // and the whole compression rate of its starting velocity. A shorter step, s = Δt/Δt_max,
+        // removes s² γ of the error and s of the rate: the pressure a full step would apply,
+        // acting for Δt, so the force on the cylinder does not depend on the step size.
+        // Removing all of it in a short step takes a pressure growing as 1/Δt² and 1/Δt: with
+        // that, Cd read 2.45 after a step of 0.01, 1.63 after 0.0075, −56 after 0.002, and a
+        // step of 1e-9 went unstable (co-simulation masters choose such steps).
+        let share = (dt / self.scene.time.dt_max).min(1.0);
+        let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
+        if share < 1.0 {
+            keep_compression(ws, ps, dt * (1.0 - share));
+        }
         let (iterations, tolerance) = match self.scene.solver.tolerance {
             Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
             None => (self.scene.solver.iterations, None),
@@ -507,8 +517,8 @@ fn move_from_start(ws: &mut Workspace, ps: &Particles, dt: f64, per: crate::geom
         });
 }
 
-/// Summation density at the step's start, ρⁿ_i = Σ_j m_j W_ij, and the step's target
-/// ρ_target = ρⁿ + γ (ρ_rest − ρⁿ) (boundary particles: ρ_rest).
+/// Summation density at the step's start, ρⁿ_i = Σ_j m_j W_ij, and the step's target change
+/// ρ_target − ρⁿ = γ (ρ_rest − ρⁿ) (boundary particles: 0).
 fn set_density_targets(
     ws: &mut Workspace,
     ps: &Particles,
@@ -519,12 +529,12 @@ fn set_density_targets(
     let Workspace {
         pairs,
         rho_start,
-        rho_target,
+        target_change,
         ..
     } = ws;
     let n = ps.len();
     rho_start.resize(n, rho_rest);
-    rho_target.resize(n, rho_rest);
+    target_change.resize(n, 0.0);
     rho_start.par_iter_mut().enumerate().for_each(|(i, rs)| {
         *rs = if ps.kind[i] == Kind::Fluid {
             pairs
@@ -552,16 +562,43 @@ fn set_density_targets(
     } else {
         rho_rest
     };
-    (&*rho_start, &mut *rho_target)
+    (&*rho_start, &mut *target_change)
         .into_par_iter()
         .enumerate()
         .for_each(|(i, (&rho_n, t))| {
             *t = if ps.kind[i] == Kind::Fluid {
-                rho_n + gamma * (reference - rho_n)
+                gamma * (reference - rho_n)
             } else {
-                rho_rest
+                0.0
             };
         });
+}
+
+/// Let a short step keep part of the starting velocity's compression rate: the target moves by
+/// `span` Σ_j m_j (vⁿ_i − vⁿ_j) · ∇_i W_ij (fluid particles).
+fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64) {
+    let Workspace {
+        pairs,
+        target_change,
+        ..
+    } = ws;
+    target_change.par_iter_mut().enumerate().for_each(|(i, t)| {
+        if ps.kind[i] != Kind::Fluid {
+            return;
+        }
+        // The velocities of `predict_velocities` without this step's accelerations.
+        let v = |j: usize| match ps.kind[j] {
+            Kind::Wall => (0.0, 0.0),
+            _ => (ps.vx[j], ps.vy[j]),
+        };
+        let (ui, vi) = v(i);
+        let mut rate = 0.0;
+        for q in pairs.of(i) {
+            let (uj, vj) = v(q.j as usize);
+            rate += ps.mass[q.j as usize] * q.g * ((ui - uj) * q.dx + (vi - vj) * q.dy);
+        }
+        *t += span * rate;
+    });
 }
 
 /// ρ*_i = ρⁿ_i + Δt Σ_j m_j (v*_i − v*_j) · ∇_i W_ij for the fluid, and the residual
@@ -573,7 +610,7 @@ fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
         vys,
         rho_start,
         rho_star,
-        rho_target,
+        target_change,
         residual,
         ..
     } = ws;
@@ -596,7 +633,9 @@ fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
                 rate += ps.mass[j] * q.g * ((ui - vxs[j]) * q.dx + (vi - vys[j]) * q.dy);
             }
             *rho = rho_start[i] + dt * rate;
-            *res = rho_target[i] - *rho;
+            // As a difference of changes, not of densities: in a step of 1e-9 the changes are
+            // ~1e-18 of ρ, below its rounding.
+            *res = target_change[i] - dt * rate;
         });
 }
 

@@ -62,9 +62,11 @@ pub fn cases() -> Vec<Case> {
         Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
             expectation: "a = 100 U²/D: Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 15 %" },
         Case { name: "long-communication-step", group: "co-simulation", run: long_step,
-            expectation: "one call advancing h = 5 with Δt ≤ 0.005 (0.5 at the quick size): exact end time, at least ⌈h/Δt⌉ sub-steps, none above the limit, stable" },
+            expectation: "one call advancing h = 5 with Δt ≤ 0.005 (0.5 at the quick size): exact end time, ⌈h/Δt⌉ sub-steps, none above the limit, stable" },
         Case { name: "tiny-communication-step", group: "co-simulation", run: tiny_step,
-            expectation: "h = 1e-9: one sub-step, the end time exact, forces finite" },
+            expectation: "h = 1e-9: one sub-step, the end time exact, Cd within 50 % of the full step's before it (no 1/Δt pressure)" },
+        Case { name: "step-size-independence", group: "co-simulation", run: step_size_independence,
+            expectation: "from one state, one step of Δt_max, 0.75, 0.5, 0.2, 0.01 and 1e-7 × Δt_max: the same Cd within 1 % (a master's choice of h does not change the force it reads)" },
         Case { name: "zero-and-negative-step", group: "co-simulation", run: zero_negative_step,
             expectation: "h = 0 and h = −0.1: refused with an error naming the value; the state unchanged" },
         Case { name: "non-finite-inputs", group: "co-simulation", run: non_finite_inputs,
@@ -354,7 +356,7 @@ fn low_re(size: Size, re: f64, published_cd: f64, max_factor: f64) -> Result<Out
     let cl_amp = rec.amplitude(&rec.cl, from);
     // Steady: no shedding. The raw Cl carries the particles' step-to-step noise (reported);
     // a shedding period at Re ≤ 10 would be ≳ 5 D/U, far longer than the 0.5 window.
-    let cl_smooth = rec.smoothed_amplitude(&rec.cl, 0.5 * t_end, 0.5);
+    let cl_smooth = rec.smoothed_amplitude(&rec.cl, 0.5 * t_end, (0.25 * t_end).min(0.5));
     let viscous_sets_dt = viscous < sc.time.dt_max;
     let steady = cl_smooth < 0.05;
     let plausible = match size {
@@ -640,7 +642,7 @@ fn long_step(size: Size) -> Result<Outcome, String> {
     let f = s.force();
     Ok(Outcome {
         passed: s.time() == t0 + h
-            && reports.len() >= expected_steps
+            && reports.len() == expected_steps
             && largest <= dt_max * (1.0 + 1e-12)
             && f.cd.is_finite(),
         figures: vec![
@@ -657,18 +659,56 @@ fn long_step(size: Size) -> Result<Outcome, String> {
 fn tiny_step(_size: Size) -> Result<Outcome, String> {
     let mut s = sim(&cosim_scene(0.01)?)?;
     s.advance(0.2).map_err(|e| e.to_string())?;
+    let before = s.force();
     let t0 = s.time();
     let reports = s.advance(1e-9).map_err(|e| e.to_string())?;
     let f = s.force();
+    // The force is the pressure's: a short step must not need a larger one than a full step.
+    let change = (f.cd - before.cd).abs() / before.cd.abs().max(1e-9);
     Ok(Outcome {
-        passed: reports.len() == 1 && s.time() == t0 + 1e-9 && f.fx.is_finite() && f.fy.is_finite(),
+        passed: reports.len() == 1
+            && s.time() == t0 + 1e-9
+            && f.fx.is_finite()
+            && f.fy.is_finite()
+            && change < 0.5,
         figures: vec![
             fig("sub_steps", reports.len() as f64),
             fig("time_advanced", s.time() - t0),
             fig("max_density_error", reports[0].relaxation.max_error),
-            fig("cd", f.cd),
+            fig("cd_before", before.cd),
+            fig("cd_after", f.cd),
         ],
         note: "h = 1e-9 after t = 0.2".into(),
+    })
+}
+
+fn step_size_independence(size: Size) -> Result<Outcome, String> {
+    let t0 = if size == Size::Quick { 0.3 } else { 2.0 };
+    let mut s = sim(&cosim_scene(0.01)?)?;
+    s.advance(t0).map_err(|e| e.to_string())?;
+    let start = s.save_state();
+    let mut cds = Vec::new();
+    for share in [1.0, 0.75, 0.5, 0.2, 0.01, 1e-7] {
+        s.restore_state(&start);
+        let h = share * s.scene().time.dt_max.min(s.stable_time_step());
+        let reports = s.advance(h).map_err(|e| e.to_string())?;
+        if reports.len() != 1 {
+            return Err(format!("h = {h} took {} steps", reports.len()));
+        }
+        cds.push(s.force().cd);
+    }
+    let full = cds[0];
+    let spread = cds.iter().map(|c| (c - full).abs()).fold(0.0, f64::max) / full.abs().max(1e-9);
+    let mut figures: Vec<_> = [1.0, 0.75, 0.5, 0.2, 0.01, 1e-7]
+        .iter()
+        .zip(&cds)
+        .map(|(share, cd)| fig(&format!("cd_at_{share}_dt"), *cd))
+        .collect();
+    figures.push(fig("largest_relative_difference", spread));
+    Ok(Outcome {
+        passed: spread < 0.01,
+        figures,
+        note: format!("one step from the state at t = {t0}"),
     })
 }
 
