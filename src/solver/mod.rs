@@ -268,11 +268,11 @@ impl Simulation {
     /// Advance one step of the stable size (capped by the scene's Δt): the seed's §2.1.
     pub fn step(&mut self) -> Result<StepReport, SimError> {
         let dt = self.stable_time_step();
-        self.step_with(dt)
+        self.step_with(dt, dt)
     }
 
-    /// Advance one step of size `dt` (must not exceed the stable step).
-    fn step_with(&mut self, dt: f64) -> Result<StepReport, SimError> {
+    /// Advance one step of size `dt`, at most the stable step `stable_dt`.
+    fn step_with(&mut self, dt: f64, stable_dt: f64) -> Result<StepReport, SimError> {
         let t0 = Instant::now();
         let reordered = self.find_neighbours(dt);
         let strip_velocities = self.strip_velocities();
@@ -282,7 +282,7 @@ impl Simulation {
         let t2 = Instant::now();
         self.viscous_and_body_forces();
         let t3 = Instant::now();
-        let relaxation = self.relax_density(dt);
+        let relaxation = self.relax_density(dt, stable_dt);
         if let Err(e) = self.check_stability(&relaxation) {
             // Up to here the step changed only the particles' order and the strips'
             // velocities: undo both, so the state is exactly that of the step's start.
@@ -344,7 +344,7 @@ impl Simulation {
             // split a remainder that exceeds the stable step by rounding only).
             let steps = (remaining / stable * (1.0 - 1e-12)).ceil().max(1.0);
             let dt = remaining / steps;
-            reports.push(self.step_with(dt)?);
+            reports.push(self.step_with(dt, stable)?);
         }
         self.time = target;
         Ok(reports)

@@ -14,9 +14,9 @@
 //!   physical pressure signal that wrecked a Taylor–Green vortex within 30 steps.
 //! * The target is ρ_target = ρⁿ + γ (ρ_rest − ρⁿ): each step removes the fraction γ of the
 //!   density error it starts with, and otherwise asks for a divergence-free motion. A step
-//!   shorter than the scene's Δt_max (s = Δt/Δt_max) removes s² γ of the error and keeps the
-//!   share 1 − s of its starting compression rate: its pressure, and the force on the cylinder,
-//!   are those of a full step whatever Δt.
+//!   shorter than the stable one (s = Δt/Δt_stable < 1, a co-simulation step's remainder)
+//!   removes s² γ of the error and keeps the share 1 − s of its starting compression rate: its
+//!   pressure, and the force on the cylinder, are those of a full step whatever Δt.
 //! * Corrector (`solver.method`): by default the K iterations are GMRES iterations on the
 //!   step's pressure equation Δt² ρ_i ∇·(∇p/ρ)_i = ρ_target,i − ρ*_i(p = 0) (compact SPH
 //!   Laplacian, two-level preconditioner in `coarse.rs`); `"pcisph"` keeps the plain corrector
@@ -89,7 +89,7 @@ impl Simulation {
     /// Relax the density: leaves the predicted end-of-step positions, velocities, density and
     /// pressure in the workspace (`xs, ys, vxs, vys, rho_star, p, ap`); the particles are not
     /// touched, so a step found unstable afterwards leaves the state at the step's start.
-    pub(super) fn relax_density(&mut self, dt: f64) -> Relaxation {
+    pub(super) fn relax_density(&mut self, dt: f64, stable_dt: f64) -> Relaxation {
         let ps = &self.particles;
         let ws = &mut self.workspace;
         let n = ps.len();
@@ -114,14 +114,14 @@ impl Simulation {
         }
         // In a closed or periodic box the mean density cannot change: relax toward it.
         let closed = self.open.is_none();
-        // A step of the scene's Δt_max removes the share γ of the density error it starts with
-        // and the whole compression rate of its starting velocity. A shorter step, s = Δt/Δt_max,
-        // removes s² γ of the error and s of the rate: the pressure a full step would apply,
-        // acting for Δt, so the force on the cylinder does not depend on the step size.
-        // Removing all of it in a short step takes a pressure growing as 1/Δt² and 1/Δt: with
-        // that, Cd read 2.45 after a step of 0.01, 1.63 after 0.0075, −56 after 0.002, and a
-        // step of 1e-9 went unstable (co-simulation masters choose such steps).
-        let share = (dt / self.scene.time.dt_max).min(1.0);
+        // A step of the stable Δt removes the share γ of the density error it starts with and
+        // the whole compression rate of its starting velocity. A shorter one (a co-simulation
+        // step's remainder, s = Δt / Δt_stable) removes s² γ of the error and s of the rate: the
+        // pressure of a full step, acting for Δt, so the force on the cylinder does not depend
+        // on the step's length. Removing all of it in a short step takes a pressure growing as
+        // 1/Δt² and 1/Δt: with that, Cd read 2.45 after a step of 0.01, 1.63 after 0.0075, −56
+        // after 0.002, and a step of 1e-9 went unstable.
+        let share = (dt / stable_dt).min(1.0);
         let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
         if share < 1.0 {
