@@ -280,13 +280,22 @@ fn draw_error_vs_time(
                 .margin(8)
                 .x_label_area_size(32)
                 .y_label_area_size(58)
-                .build_cartesian_2d((w_lo..w_hi).log_scale(), (e_lo..e_hi).log_scale())?;
+                // Log axes drawn as linear axes of log10, for labels between the decades.
+                .build_cartesian_2d(w_lo.log10()..w_hi.log10(), e_lo.log10()..e_hi.log10())?;
+            let sig2 = |v: &f64| {
+                let x = 10f64.powf(*v);
+                let digits = (1 - x.log10().floor() as i32).max(0) as usize;
+                format!("{x:.digits$}")
+            };
             chart
                 .configure_mesh()
-                .x_desc("wall seconds")
+                .x_desc("wall seconds (points: D/d)")
                 .y_desc("relative error")
-                .y_label_formatter(&|v| format!("{v:.0e}"))
-                .x_label_formatter(&|v| format!("{v:.0}"))
+                .x_labels(8)
+                .y_labels(8)
+                .light_line_style(RGBColor(238, 238, 238))
+                .y_label_formatter(&sig2)
+                .x_label_formatter(&sig2)
                 .draw()?;
             for (method, color) in [
                 ("single", RGBColor(40, 80, 160)),
@@ -299,25 +308,29 @@ fn draw_error_vs_time(
                     .collect();
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                 chart
-                    .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), &color))?
+                    .draw_series(LineSeries::new(
+                        pts.iter().map(|p| (p.0.log10(), p.1.log10())),
+                        &color,
+                    ))?
                     .label(method)
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                     });
                 chart.draw_series(
                     pts.iter()
-                        .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
+                        .map(|p| Circle::new((p.0.log10(), p.1.log10()), 4, color.filled())),
                 )?;
                 chart.draw_series(pts.iter().map(|p| {
                     Text::new(
                         format!("{:.0}", p.2),
-                        (p.0, p.1),
+                        (p.0.log10(), p.1.log10()),
                         ("sans-serif", 11).into_font().color(&color),
                     )
                 }))?;
             }
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::LowerLeft)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .draw()?;

@@ -529,7 +529,22 @@ pub fn markdown(rows: &[Row]) -> String {
             ));
         }
     }
-    s.push_str("\nCost of multi-resolution to reach the finest single-resolution run's error (published reference):\n\n");
+    s.push_str("\nCost of multi-resolution to reach the finest single-resolution run's error, against the published values:\n\n");
+    s.push_str(&cost_to_reach(rows, |r, q| r.err[q]));
+    s.push_str("\nThe same against the same domain's Richardson-extrapolated value (quantities whose single-resolution runs converge monotonically):\n\n");
+    s.push_str(&cost_to_reach(rows, |r, q| {
+        r.domain_reference[q]
+            .filter(|d| d.order.is_some())
+            .and(r.err_domain[q])
+    }));
+    s
+}
+
+/// For each Re and quantity: the cheapest multi-resolution run whose error (`err`) is at most
+/// the finest single-resolution run's, and its share of that run's wall time.
+fn cost_to_reach(rows: &[Row], err: impl Fn(&Row, usize) -> Option<f64>) -> String {
+    let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
+    let mut s = String::new();
     for re in distinct(rows.iter().map(|r| r.re)) {
         let ok = |m: &str| {
             let mut v: Vec<&Row> = rows
@@ -544,25 +559,24 @@ pub fn markdown(rows: &[Row]) -> String {
             continue;
         };
         for q in 0..3 {
-            let Some(target) = finest.err[q] else {
+            let Some(target) = err(finest, q) else {
                 continue;
             };
             let cheapest = multi
                 .iter()
-                .filter(|m| m.err[q].is_some_and(|e| e <= target))
+                .filter(|m| err(m, q).is_some_and(|e| e <= target))
                 .filter_map(|m| m.wall_seconds.map(|w| (w, m)))
                 .min_by(|a, b| a.0.total_cmp(&b.0));
-            let line = match (cheapest, finest.wall_seconds) {
+            s.push_str(&match (cheapest, finest.wall_seconds) {
                 (Some((w, m)), Some(ws)) => format!(
                     "- Re = {re}, {}: finest single (D/d = {:.2}) {} in {ws:.0} s; multi D/d = {:.2} reaches {} in {w:.0} s = {:.2} of it\n",
-                    QUANTITIES[q], finest.resolution, pct(Some(target)), m.resolution, pct(m.err[q]), w / ws
+                    QUANTITIES[q], finest.resolution, pct(Some(target)), m.resolution, pct(err(m, q)), w / ws
                 ),
                 _ => format!(
                     "- Re = {re}, {}: finest single (D/d = {:.2}) {}; no multi-resolution run reaches it\n",
                     QUANTITIES[q], finest.resolution, pct(Some(target))
                 ),
-            };
-            s.push_str(&line);
+            });
         }
     }
     s
