@@ -9,15 +9,17 @@ inflow_v = -vy and frame_ay = ay (every fluid particle feels -ay) and reads the 
 
 Why a light cylinder is hard. The pressure answers an acceleration of the frame at once with the
 added-mass force Fy = -m_a ay; for a 2D cylinder m_a = rho pi D^2 / 4. Measured in this solver:
-Fy / frame_ay = -0.72 (m_a = 0.92 rho pi D^2 / 4) during the explicit blow-up at m* = 0.5, and
--0.5 to -0.95 in one-step probes, depending on the flow's state and the input's history.
+Fy / frame_ay = -0.46 (m_a = 0.59 rho pi D^2 / 4) during the explicit blow-up at m* = 0.3 and
+h = 0.01, rising to 0.93 and 1.04 rho pi D^2 / 4 at h = 0.02 and 0.05 (the response builds up
+within a step).
 With the mass ratio m* = m / (rho pi D^2 / 4):
 
 * explicit (staggered) coupling, as spring_cylinder.py: a step runs with the inputs of its start
   (frame_ay = ay_n, inflow_v = -vy_n), then the structure advances with the Fy that step
   returned (semi-implicit Euler). The acceleration of step n+1 is then about -(m_a/m) times the
   one of step n: for a light cylinder it alternates in sign and grows geometrically, in about the
-  same number of steps whatever h (measured at h = 0.01: m* = 0.7 diverges, 0.75 does not by t = 2).
+  same number of steps whatever h (measured at h = 0.01: m* = 0.5 diverges by t = 0.41, 0.6 does
+  not by t = 1).
   The loop stops when |ay| > --a-max or |y| > --y-max or the FMU discards the step.
 * iterated (strongly coupled, implicit) coupling: per communication step the master saves the
   FMU state (fmi2GetFMUstate), guesses the step's acceleration a (the interface quantity), sets
@@ -36,11 +38,11 @@ With the mass ratio m* = m / (rho pi D^2 / 4):
   dynamic relaxation (Kuettler & Wall 2008): omega_{i+1} = -omega_i r_i (r_{i+1} - r_i) /
   (r_{i+1} - r_i)^2 with r = a~ - a; the first omega of a step is |omega| of the previous step's
   last iteration (omega0 for the first step), |omega| is clipped to omega_max. Without relaxation
-  the fixed point a -> a~ has the slope about -m_a/m (-1.4 to -1.8 measured at m* = 0.5) and
+  the fixed point a -> a~ has the slope about -m_a/m (about -2 at m* = 0.3) and
   diverges as well. The saved state is freed once the step is accepted; a step still not
   converged after --max-iter iterations is reported.
 
-    python examples/python/iterating_spring.py --fmu target/fmu/karman.fmu --mass-ratio 0.5 \\
+    python examples/python/iterating_spring.py --fmu target/fmu/karman.fmu --mass-ratio 0.3 \\
         --t-end 1 --dt 0.01 --scheme both --out out/iterating_spring
 
 writes explicit.csv and iterated.csv (t, y, vy, ay, Fy, iterations) in --out and, if matplotlib
@@ -349,7 +351,7 @@ def main(argv=None):
     ap.add_argument("--fmu", default="target/fmu/karman.fmu")
     ap.add_argument("--scene", default="small.toml", help="scene parameter (built-in name or a file in resources/)")
     ap.add_argument("--re", type=float, default=100.0)
-    ap.add_argument("--mass-ratio", type=float, default=0.5, help="m / (rho pi D^2 / 4)")
+    ap.add_argument("--mass-ratio", type=float, default=0.3, help="m / (rho pi D^2 / 4)")
     ap.add_argument("--reduced-velocity", type=float, default=5.0, help="U / (f_n D)")
     ap.add_argument("--damping-ratio", type=float, default=0.01)
     ap.add_argument("--t-end", type=float, default=1.0)

@@ -291,3 +291,38 @@ if __name__ == "__main__":
             print(f"{name} ... FAILED: {e!r}")
     print(f"{len(tests) - failed} passed, {failed} failed")
     sys.exit(1 if failed else 0)
+
+
+def test_communication_steps_of_any_length_and_refused_inputs_change_nothing():
+    """h = 0.5 (50 sub-steps), h = 1e-9 (one), and refused inputs that leave the state as it was:
+    an instance that saw them and one that did not step on bitwise equal."""
+    a, b = Slave(name="a").initialize(), Slave(name="b").initialize()
+    for s in (a, b):
+        s.set(inflow_u=1.0)
+        s.step(0.5)
+    fy_before = a.real("Fy")
+    cd_before = a.real("Cd")
+    for bad in [dict(inflow_u=float("nan")), dict(inflow_v=float("inf")),
+                dict(frame_ay=float("-inf")), dict(inflow_u=-1.0)]:
+        try:
+            a.set(**bad)
+            raise AssertionError(f"{bad} was accepted")
+        except FMICallException:
+            pass
+    for h in [0.0, -0.5, float("nan")]:
+        try:
+            a.fmu.doStep(a.t, h)
+            raise AssertionError(f"h = {h} was accepted")
+        except FMICallException:
+            pass
+    assert a.real("Fy") == fy_before
+    for s in (a, b):
+        s.step(1e-9)
+    # A step of 1e-9 reads the force of a full step (no 1/h pressure).
+    assert abs(a.real("Cd") - cd_before) < 0.5 * abs(cd_before), (a.real("Cd"), cd_before)
+    for s in (a, b):
+        s.step(0.05)
+    assert [a.real(n) for n in ("Fx", "Fy", "Cl", "probe_vorticity")] == \
+        [b.real(n) for n in ("Fx", "Fy", "Cl", "probe_vorticity")]
+    a.close()
+    b.close()

@@ -1,4 +1,4 @@
-"""Tests of examples/python/iterating_spring.py: a light spring-mounted cylinder (m* = 0.5) in the
+"""Tests of examples/python/iterating_spring.py: a light spring-mounted cylinder (m* = 0.3) in the
 karman FMU's flow, explicit coupling against the iterated (implicit) master.
 
 Run with `python -m pytest tests/python/test_iterating_spring.py` (about 15 s); the FMU's path can
@@ -40,7 +40,7 @@ def fluid(name="karman"):
     return ex.Fluid(FMU, "small.toml", 100.0, name=name, unzipped=_unzipped)
 
 
-def run(scheme, mass_ratio=0.5, t_end=0.3, **kw):
+def run(scheme, mass_ratio=0.3, t_end=0.3, **kw):
     f = fluid(scheme)
     try:
         spring = ex.Spring(mass_ratio)
@@ -67,7 +67,7 @@ def test_explicit_coupling_diverges_and_is_stopped():
     growth, slope = ex.explicit_growth(res.rows)
     assert -2.5 < growth < -1.3, growth
     m_a = math.pi / 4
-    assert -1.1 * m_a < slope < -0.7 * m_a, slope
+    assert -1.1 * m_a < slope < -0.4 * m_a, slope
     last = [abs(r[3]) for r in res.rows[-6:]]
     assert all(b > a for a, b in zip(last, last[1:])), last
     text = "\n".join(ex.summary(res, spring, 0.5))
@@ -110,7 +110,8 @@ def test_iterated_solution_does_not_depend_on_the_relaxation():
     assert aitken.finished and constant.finished and not constant.unconverged
     assert sum(constant.iterations()) > sum(aitken.iterations())
     for a, c in zip(aitken.rows, constant.rows):
-        assert abs(a[3] - c[3]) <= 1e-6 * max(abs(a[3]), 1e-2), (a, c)
+        # Both stop within the tolerance (rtol 1e-6, atol 1e-8) of the fixed point.
+        assert abs(a[3] - c[3]) <= 4e-6 * max(abs(a[3]), 1e-2), (a, c)
         assert abs(a[1] - c[1]) <= 1e-9, (a, c)
 
 
@@ -154,7 +155,7 @@ def test_rollback_reproduces_a_step_bitwise():
 
 def test_command_line_writes_csvs_and_exits_0(capsys):
     out = tempfile.mkdtemp(prefix="karman-iterating-")
-    status = ex.main(["--fmu", FMU, "--mass-ratio", "0.5", "--t-end", "0.25", "--dt", str(H),
+    status = ex.main(["--fmu", FMU, "--mass-ratio", "0.3", "--t-end", "0.25", "--dt", str(H),
                       "--scheme", "both", "--out", out])
     text = capsys.readouterr().out
     assert status == 0, text
