@@ -45,9 +45,6 @@ pub struct Parameters {
     pub nu: f64,
     /// Scene body force (gx, gy).
     pub body_force: [f64; 2],
-    /// Per axis (x, y): not periodic, so a uniform body acceleration along it is held by a
-    /// hydrostatic pressure ρ f·x instead of moving the fluid (see `body_acceleration`).
-    pub hydrostatic: [bool; 2],
     /// Reference velocity, length (diameter) for coefficients and St.
     pub u_ref: f64,
     pub l_ref: f64,
@@ -56,24 +53,9 @@ pub struct Parameters {
 }
 
 impl Parameters {
-    /// The part of the body acceleration f = g − a_frame (in the cylinder's frame) applied to
-    /// the particles: its components along periodic axes. Along an axis that is not periodic a
-    /// uniform f only adds the hydrostatic pressure ρ f·x to a fluid of uniform density and
-    /// moves nothing; the solver leaves it out of the particles' pressure (which is then the
-    /// rest: the dynamic pressure) and adds its force on the cylinder exactly
-    /// ([`Self::hydrostatic_acceleration`]). Applied through SPH, a hydrostatic pressure of
-    /// ρ f L ≫ ρU² (a frame acceleration of 100 U²/D across a 9 D domain) has gradient errors
-    /// of its own size on a disordered particle set, and the run went unstable.
+    /// Body acceleration of the fluid in the cylinder's frame: f = g − a_frame.
     pub fn body_acceleration(&self, frame: [f64; 2]) -> [f64; 2] {
-        let f = [self.body_force[0] - frame[0], self.body_force[1] - frame[1]];
-        [0, 1].map(|k| if self.hydrostatic[k] { 0.0 } else { f[k] })
-    }
-
-    /// The hydrostatic part of the body acceleration (its components along axes that are not
-    /// periodic).
-    pub fn hydrostatic_acceleration(&self, frame: [f64; 2]) -> [f64; 2] {
-        let f = [self.body_force[0] - frame[0], self.body_force[1] - frame[1]];
-        [0, 1].map(|k| if self.hydrostatic[k] { f[k] } else { 0.0 })
+        [self.body_force[0] - frame[0], self.body_force[1] - frame[1]]
     }
 }
 
@@ -202,10 +184,6 @@ impl Simulation {
         let (mut particles, layout, pairs) = build_initial_particles(scene);
         let h = scene.smoothing_length();
         let params = Parameters {
-            hydrostatic: [
-                layout.periodicity.period_x == 0.0,
-                layout.periodicity.period_y == 0.0,
-            ],
             rho0: scene.fluid.density,
             rho_rest: scene.fluid.density
                 * pcisph::lattice_density_factor(scene.particles.h_factor),
@@ -595,29 +573,14 @@ impl Simulation {
         }
         self.last_max_acceleration = max_accel;
         let force = match &self.scene.cylinder {
-            Some(c) => {
-                let mut f = cylinder_force(
-                    ps,
-                    c,
-                    self.scene.particles.spacing,
-                    &ws.av_wall,
-                    self.params.rho0,
-                    self.params.u_ref,
-                );
-                // The hydrostatic pressure's force, −∮ ρ (f·x) n dS = −ρ V f (Froude–Krylov).
-                let fh = self
-                    .params
-                    .hydrostatic_acceleration(self.frame_acceleration);
-                if fh != [0.0, 0.0] {
-                    let (rho0, u) = (self.params.rho0, self.params.u_ref);
-                    let volume = std::f64::consts::PI * c.diameter * c.diameter / 4.0;
-                    f.fx -= rho0 * volume * fh[0];
-                    f.fy -= rho0 * volume * fh[1];
-                    f.cd = f.fx / (0.5 * rho0 * u * u * c.diameter);
-                    f.cl = f.fy / (0.5 * rho0 * u * u * c.diameter);
-                }
-                f
-            }
+            Some(c) => cylinder_force(
+                ps,
+                c,
+                self.scene.particles.spacing,
+                &ws.av_wall,
+                self.params.rho0,
+                self.params.u_ref,
+            ),
             None => Force::default(),
         };
         self.last_force = force;
@@ -715,9 +678,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// Set the acceleration (ax, ay) of the cylinder's frame: the fluid feels −(ax, ay) (along
-    /// an axis that is not periodic as a hydrostatic pressure, see
-    /// [`Parameters::body_acceleration`]).
+    /// Set the acceleration (ax, ay) of the cylinder's frame: every fluid particle feels −(ax, ay).
     /// With `set_inflow(U − V_c)` this moves the cylinder with velocity V_c(t).
     pub fn set_frame_acceleration(&mut self, ax: f64, ay: f64) -> Result<(), SimError> {
         if !ax.is_finite() || !ay.is_finite() {
