@@ -174,5 +174,9 @@ mod tests {
         assert_eq!(ps.kind[0], Kind::Wall);
         assert_eq!(ps.count(Kind::Fluid), 2);
         assert_eq!(ps.mass_of(Kind::Fluid), 22.0);
+        let before = ps.clone();
+        ps.permute(&[1, 2, 0]);
+        ps.unpermute(&[1, 2, 0]);
+        assert_eq!(ps, before);
     }
 }

@@ -171,15 +171,41 @@ pub fn write_failure_summary(dir: &Path, job: &Job, cause: &str) -> Result<(), S
     )
 }
 
-/// Run one job in-process on its own thread pool, writing into its folder.
+/// Run one job in-process on its own thread pool, writing into its folder. A panic is caught
+/// and recorded like any failure, so one job cannot take the study's table down.
 fn run_job(job: &Job, dir: &Path) -> Result<(), String> {
-    let scene = match job.scene() {
-        Ok(s) => s,
-        Err(cause) => {
-            write_failure_summary(dir, job, &cause)?;
-            return Err(cause);
+    // A rerun interrupted midway must not leave the previous run's summary beside the new
+    // scene.toml, where it would pass for a finished run of this job.
+    match std::fs::remove_file(dir.join("summary.json")) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => {
+            return Err(format!(
+                "cannot remove the old summary in {}: {e}",
+                dir.display()
+            ))
         }
-    };
+    }
+    let outcome =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job_inner(job, dir)));
+    let result = outcome.unwrap_or_else(|panic| {
+        let what = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown panic".into());
+        Err(format!("the run panicked: {what}"))
+    });
+    if let Err(cause) = &result {
+        if !dir.join("summary.json").exists() {
+            write_failure_summary(dir, job, cause)?;
+        }
+    }
+    result
+}
+
+fn run_job_inner(job: &Job, dir: &Path) -> Result<(), String> {
+    let scene = job.scene()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(job.threads.max(1))
         .build()
@@ -396,8 +422,10 @@ fn domain_references(rows: &[Row], re: f64) -> [Option<DomainReference>; 3] {
 /// value when the three do not converge monotonically.
 pub fn richardson(f1: f64, f2: f64, f3: f64, r: f64) -> DomainReference {
     let (e12, e23) = (f1 - f2, f2 - f3);
-    if e12 * e23 > 0.0 && e23.abs() < e12.abs() {
-        let p = (e12 / e23).ln() / r.ln();
+    let p = (e12 / e23).ln() / r.ln();
+    // Monotone, and at an order a consistent scheme can have: an order near 0 would put the
+    // "limit" far outside the data.
+    if e12 * e23 > 0.0 && (0.5..=4.0).contains(&p) {
         DomainReference {
             value: f3 - e23 / (r.powf(p) - 1.0),
             order: Some(p),

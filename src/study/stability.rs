@@ -528,7 +528,8 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
     s.set_inflow(3.0, 0.0).map_err(|e| e.to_string())?;
     let mut after = Record::default();
     run_to(&mut s, t_end, &mut after)?;
-    let dt_after = after.dt.iter().copied().fold(f64::INFINITY, f64::min);
+    // Every step after the jump, not just the shortest.
+    let dt_after = after.dt.iter().copied().fold(0.0, f64::max);
     // The advective limit at the new inflow speed alone (the flow near the cylinder is faster).
     let cfl_limit = sc.time.cfl * s.parameters().h_min / 3.0;
     let limit = sc.solver.density_error_limit;
@@ -536,7 +537,7 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
         passed: after.max_density_error < limit && dt_after <= cfl_limit * (1.0 + 1e-9),
         figures: vec![
             fig("dt_before", dt_before),
-            fig("dt_after_min", dt_after),
+            fig("dt_after_max", dt_after),
             fig("cfl_limit_at_u_3", cfl_limit),
             fig("max_density_error_before", err_before),
             fig("max_density_error_after", after.max_density_error),
@@ -603,7 +604,8 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
     let ratio = (fx_after - fx_before) / expected;
     let h = s.parameters().h_min;
     let body_limit = 0.25 * (h / a).sqrt();
-    let dt = after.dt.iter().copied().fold(f64::INFINITY, f64::min);
+    // Every step under the acceleration, not just the shortest.
+    let dt = after.dt.iter().copied().fold(0.0, f64::max);
     Ok(Outcome {
         passed: after.max_density_error < sc.solver.density_error_limit
             && (ratio - 1.0).abs() <= 0.15
@@ -706,7 +708,7 @@ fn step_size_independence(size: Size) -> Result<Outcome, String> {
         .collect();
     figures.push(fig("largest_relative_difference", spread));
     Ok(Outcome {
-        passed: spread < 0.01,
+        passed: cds.iter().all(|c| c.is_finite()) && spread < 0.01,
         figures,
         note: format!("one step from the state at t = {t0}"),
     })
@@ -876,8 +878,10 @@ fn finest(size: Size) -> Result<Outcome, String> {
             fig("particle_steps_per_second", n / per_step),
             fig("steps_in_600_s", 600.0 / per_step),
             fig("simulated_time_in_600_s", 600.0 / per_step * dt),
-            fig("peak_memory_mib", peak_memory_mib().unwrap_or(f64::NAN)),
-        ],
+        ]
+        .into_iter()
+        .chain(peak_memory_mib().map(|m| fig("peak_memory_mib", m)))
+        .collect(),
         note: format!(
             "{steps} steps from a uniform start, {} threads",
             rayon::current_num_threads()
