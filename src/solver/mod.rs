@@ -340,10 +340,15 @@ impl Simulation {
                 break;
             }
             let stable = self.stable_time_step();
-            // Split the remainder evenly rather than leaving a sliver of a last step (and do not
-            // split a remainder that exceeds the stable step by rounding only).
-            let steps = (remaining / stable * (1.0 - 1e-12)).ceil().max(1.0);
-            let dt = remaining / steps;
+            // Full stable steps, then the remainder (a remainder above the stable step by
+            // rounding only is one step). Even shares of h would make every sub-step short,
+            // and a short step relaxes the density error less per unit time; the remainder's
+            // force is that of a full step (see `relax_density`).
+            let dt = if remaining <= stable * (1.0 + 1e-12) {
+                remaining
+            } else {
+                stable
+            };
             reports.push(self.step_with(dt, stable)?);
         }
         self.time = target;
