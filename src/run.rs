@@ -7,6 +7,7 @@
 //! its `summary.json` with `status = "failed"` and the cause.
 
 use crate::diagnostics::spectrum::{dominant_frequency, high_frequency_ratio};
+use crate::diagnostics::window;
 use crate::output::csv::CsvWriter;
 use crate::output::summary::{StageSeconds, Summary};
 use crate::output::vtk::VtkSeries;
@@ -304,22 +305,16 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         .as_ref()
         .map_or(scene.fluid.reference_length, |c| c.diameter);
     let st = |f: Option<f64>| f.map(|f| f * d / u).filter(|v| v.is_finite());
-    let window = |v: &[f64]| -> Vec<f64> {
-        s.t.iter()
-            .zip(v)
-            .filter(|(&t, _)| t >= start)
-            .map(|(_, &x)| x)
-            .collect()
-    };
     let has_cylinder = scene.cylinder.is_some();
-    let cd_w = window(&s.cd);
-    let cl_w = window(&s.cl);
-    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-    let cd_mean = if has_cylinder { mean(&cd_w) } else { None };
+    let cd_w = window::since(&s.t, &s.cd, start);
+    let cl_w = window::since(&s.t, &s.cl, start);
+    let cd_mean = if has_cylinder {
+        window::mean(&cd_w)
+    } else {
+        None
+    };
     let cl_amplitude = if has_cylinder {
-        mean(&cl_w).map(|m| {
-            (2.0 * cl_w.iter().map(|c| (c - m).powi(2)).sum::<f64>() / cl_w.len() as f64).sqrt()
-        })
+        window::amplitude(&cl_w)
     } else {
         None
     };
@@ -365,7 +360,7 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         cl_high_frequency_ratio: noise.filter(|v| v.is_finite()),
         mean_iterations: totals.iterations as f64 / steps,
         max_density_error: totals.max_density_error,
-        mean_density_error: mean(&s.density_error).unwrap_or(0.0),
+        mean_density_error: window::mean(&s.density_error).unwrap_or(0.0),
         mass_initial: totals.mass_initial,
         mass_in: totals.mass_in,
         mass_out: totals.mass_out,

@@ -3,6 +3,7 @@
 mod forces;
 mod probes;
 pub mod spectrum;
+pub mod window;
 
 pub use forces::{cylinder_force, Force};
 pub use probes::{probe_values, ProbeValues};

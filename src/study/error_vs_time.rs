@@ -122,19 +122,6 @@ pub fn run_dir(out: &Path, job: &Job) -> PathBuf {
     out.join("runs").join(&job.name)
 }
 
-/// Whether `dir` holds a finished run of exactly the job's scene (outputs aside) to its end time.
-fn finished_run(dir: &Path, job: &Job) -> bool {
-    let Ok(summary) = read_summary(dir) else {
-        return false;
-    };
-    summary.get("status").and_then(Value::as_str) == Some("ok")
-        && summary
-            .get("t_end")
-            .and_then(Value::as_f64)
-            .is_some_and(|t| (t - job.t_end).abs() < 1e-6)
-        && same_scene(dir, job).is_ok()
-}
-
 /// Compare the run's `scene.toml` with the job's scene; the output settings do not change the
 /// physics and are left out.
 fn same_scene(dir: &Path, job: &Job) -> Result<(), String> {
@@ -226,7 +213,8 @@ fn run_job_inner(job: &Job, dir: &Path) -> Result<(), String> {
 pub fn run_jobs(jobs: &[Job], opts: &Options, log: &(dyn Fn(&str) + Sync)) {
     let queue: Mutex<VecDeque<&Job>> = Mutex::new(
         jobs.iter()
-            .filter(|job| opts.rerun || !finished_run(&run_dir(&opts.out, job), job))
+            // A job is finished when its row would say "ok" (same scene, run to its end).
+            .filter(|job| opts.rerun || read_row(job, &opts.out).status != "ok")
             .collect(),
     );
     let skipped = jobs.len() - queue.lock().expect("queue").len();
@@ -505,7 +493,6 @@ pub fn write_csv(rows: &[Row], path: &Path) -> Result<(), String> {
 /// The table and the findings in Markdown: the rows, the same-domain references with their
 /// observed orders, and what multi-resolution costs to reach the finest single run's error.
 pub fn markdown(rows: &[Row]) -> String {
-    let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
     let fig = |v: Option<f64>, digits: usize| v.map_or("–".into(), |v| format!("{v:.digits$}"));
     let mut s = String::new();
     s.push_str("| method | Re | D/d | particles | wall s | St | mean Cd | Cl amp. | err St | err Cd | err Cl | status |\n");
@@ -521,9 +508,9 @@ pub fn markdown(rows: &[Row]) -> String {
             fig(r.st, 4),
             fig(r.cd_mean, 3),
             fig(r.cl_amplitude, 3),
-            pct(r.err[0]),
-            pct(r.err[1]),
-            pct(r.err[2]),
+            percent(r.err[0]),
+            percent(r.err[1]),
+            percent(r.err[2]),
             if r.error.is_empty() {
                 r.status.clone()
             } else {
@@ -553,7 +540,7 @@ pub fn markdown(rows: &[Row]) -> String {
                 fig(d.map(|d| d.value), 4),
                 d.map_or("–", |d| d.kind()),
                 fig(d.and_then(|d| d.order), 2),
-                pct(finest_multi.and_then(|m| m.err_domain[q])),
+                percent(finest_multi.and_then(|m| m.err_domain[q])),
             ));
         }
     }
@@ -568,10 +555,14 @@ pub fn markdown(rows: &[Row]) -> String {
     s
 }
 
+/// A relative error as "12.3 %", "–" where unmeasured.
+fn percent(v: Option<f64>) -> String {
+    v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v))
+}
+
 /// For each Re and quantity: the cheapest multi-resolution run whose error (`err`) is at most
 /// the finest single-resolution run's, and its share of that run's wall time.
 fn cost_to_reach(rows: &[Row], err: impl Fn(&Row, usize) -> Option<f64>) -> String {
-    let pct = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1} %", 100.0 * v));
     let mut s = String::new();
     for re in distinct(rows.iter().map(|r| r.re)) {
         let ok = |m: &str| {
@@ -598,11 +589,11 @@ fn cost_to_reach(rows: &[Row], err: impl Fn(&Row, usize) -> Option<f64>) -> Stri
             s.push_str(&match (cheapest, finest.wall_seconds) {
                 (Some((w, m)), Some(ws)) => format!(
                     "- Re = {re}, {}: finest single (D/d = {:.2}) {} in {ws:.0} s; multi D/d = {:.2} reaches {} in {w:.0} s = {:.2} of it\n",
-                    QUANTITIES[q], finest.resolution, pct(Some(target)), m.resolution, pct(err(m, q)), w / ws
+                    QUANTITIES[q], finest.resolution, percent(Some(target)), m.resolution, percent(err(m, q)), w / ws
                 ),
                 _ => format!(
                     "- Re = {re}, {}: finest single (D/d = {:.2}) {}; no multi-resolution run reaches it\n",
-                    QUANTITIES[q], finest.resolution, pct(Some(target))
+                    QUANTITIES[q], finest.resolution, percent(Some(target))
                 ),
             });
         }

@@ -6,6 +6,7 @@
 //! and `fmi2SetReal` map onto (`advance`, `set_inflow`, `set_frame_acceleration`); the FMU's
 //! own refusals are tested through fmpy in `tests/python`.
 
+use crate::diagnostics::window;
 use crate::particles::Kind;
 use crate::scene::Scene;
 use crate::solver::{SimError, Simulation};
@@ -234,6 +235,7 @@ pub fn write_csv(results: &[CaseResult], path: &std::path::Path) -> Result<(), S
 // ---- scenes ---------------------------------------------------------------------------------
 
 /// `seed-single` with overrides; `compact` shrinks it to a 9 × 5 D box with the probe at (3, 0).
+/// The cases drive `Simulation` directly, which writes no outputs: the output settings stay.
 fn scene(compact: bool, set: &[&str]) -> Result<Scene, String> {
     let mut all: Vec<String> = Vec::new();
     if compact {
@@ -270,16 +272,9 @@ struct Record {
 }
 
 impl Record {
-    /// Mean over t ≥ from.
+    /// Mean over t ≥ from (0 for none).
     fn mean(&self, v: &[f64], from: f64) -> f64 {
-        let w: Vec<f64> = self
-            .t
-            .iter()
-            .zip(v)
-            .filter(|(&t, _)| t >= from)
-            .map(|(_, &x)| x)
-            .collect();
-        w.iter().sum::<f64>() / w.len().max(1) as f64
+        window::mean(&window::since(&self.t, v, from)).unwrap_or(0.0)
     }
     /// √2 × rms about the mean over t ≥ from of `v` averaged over a sliding window of
     /// `width` in time: shedding survives it, the step-to-step particle noise does not.
@@ -296,22 +291,11 @@ impl Record {
                 smoothed.push(sum / (hi - lo + 1) as f64);
             }
         }
-        let m = smoothed.iter().sum::<f64>() / smoothed.len().max(1) as f64;
-        let var =
-            smoothed.iter().map(|x| (x - m).powi(2)).sum::<f64>() / smoothed.len().max(1) as f64;
-        (2.0 * var).sqrt()
+        window::amplitude(&smoothed).unwrap_or(0.0)
     }
-    /// √2 × rms about the mean over t ≥ from.
+    /// √2 × rms about the mean over t ≥ from (0 for none).
     fn amplitude(&self, v: &[f64], from: f64) -> f64 {
-        let m = self.mean(v, from);
-        let w: Vec<f64> = self
-            .t
-            .iter()
-            .zip(v)
-            .filter(|(&t, _)| t >= from)
-            .map(|(_, &x)| (x - m).powi(2))
-            .collect();
-        (2.0 * w.iter().sum::<f64>() / w.len().max(1) as f64).sqrt()
+        window::amplitude(&window::since(&self.t, v, from)).unwrap_or(0.0)
     }
 }
 
@@ -341,10 +325,7 @@ fn low_re(size: Size, re: f64, published_cd: f64, max_factor: f64) -> Result<Out
         Size::Full => (false, if re < 5.0 { 10.0 } else { 30.0 }),
     };
     let re_set = format!("fluid.re={re:?}");
-    let sc = scene(
-        compact,
-        &[&re_set, "particles.spacing=0.2", "output.vtk_interval=0.0"],
-    )?;
+    let sc = scene(compact, &[&re_set, "particles.spacing=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -466,10 +447,7 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
         Size::Quick => (true, "particles.spacing=0.2", 2.0),
         Size::Full => (false, "particles.spacing=0.1", 30.0),
     };
-    let sc = scene(
-        compact,
-        &["fluid.re=100000.0", spacing, "output.vtk_interval=0.0"],
-    )?;
+    let sc = scene(compact, &["fluid.re=100000.0", spacing])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -496,7 +474,7 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
 
 fn impulsive_start(size: Size) -> Result<Outcome, String> {
     let t_end = if size == Size::Quick { 0.3 } else { 3.0 };
-    let sc = scene(true, &["inflow.ramp_time=0.0", "output.vtk_interval=0.0"])?;
+    let sc = scene(true, &["inflow.ramp_time=0.0"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -519,7 +497,7 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
     } else {
         (3.0, 6.0)
     };
-    let sc = scene(true, &["inflow.ramp_time=0.2", "output.vtk_interval=0.0"])?;
+    let sc = scene(true, &["inflow.ramp_time=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_jump, &mut rec)?;
@@ -552,7 +530,7 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
 
 fn inflow_reversal(size: Size) -> Result<Outcome, String> {
     let t1 = if size == Size::Quick { 0.1 } else { 1.0 };
-    let sc = scene(true, &["output.vtk_interval=0.0"])?;
+    let sc = scene(true, &[])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t1, &mut rec)?;
@@ -581,14 +559,7 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
     } else {
         (4.0, 6.0)
     };
-    let sc = scene(
-        true,
-        &[
-            "fluid.re=20.0",
-            "inflow.ramp_time=0.2",
-            "output.vtk_interval=0.0",
-        ],
-    )?;
+    let sc = scene(true, &["fluid.re=20.0", "inflow.ramp_time=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t1, &mut rec)?;
@@ -627,10 +598,7 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
 
 fn cosim_scene(dt_max: f64) -> Result<Scene, String> {
     let dt = format!("time.dt_max={dt_max:?}");
-    scene(
-        true,
-        &["particles.spacing=0.2", &dt, "output.vtk_interval=0.0"],
-    )
+    scene(true, &["particles.spacing=0.2", &dt])
 }
 
 fn long_step(size: Size) -> Result<Outcome, String> {
@@ -780,7 +748,6 @@ fn unstable_rollback(_size: Size) -> Result<Outcome, String> {
             "particles.spacing=0.2",
             "inflow.ramp_time=0.0",
             "solver.density_error_limit=0.001",
-            "output.vtk_interval=0.0",
         ],
     )?;
     let mut s = sim(&sc)?;
@@ -811,14 +778,7 @@ fn coarse(size: Size) -> Result<Outcome, String> {
     } else {
         (false, 30.0)
     };
-    let sc = scene(
-        compact,
-        &[
-            "fluid.re=100.0",
-            "particles.spacing=0.2",
-            "output.vtk_interval=0.0",
-        ],
-    )?;
+    let sc = scene(compact, &["fluid.re=100.0", "particles.spacing=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -851,7 +811,6 @@ fn finest(size: Size) -> Result<Outcome, String> {
             spacing,
             "inflow.ramp_time=0.0",
             "initial.velocity=\"inflow\"",
-            "output.vtk_interval=0.0",
         ],
     )?;
     let t0 = Instant::now();
@@ -901,7 +860,7 @@ fn peak_memory_mib() -> Option<f64> {
 
 fn threads(size: Size) -> Result<Outcome, String> {
     let steps = if size == Size::Quick { 10 } else { 50 };
-    let sc = scene(true, &["output.vtk_interval=0.0"])?;
+    let sc = scene(true, &[])?;
     let forces = |threads: usize| -> Result<Vec<[f64; 2]>, String> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
