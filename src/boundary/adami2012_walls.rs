@@ -22,9 +22,9 @@ pub fn interaction_velocities(ps: &Particles, pairs: &PairTable, out: &mut Vec<[
         for q in pairs.of(i) {
             let j = q.j as usize;
             if ps.kind[j] == Kind::Fluid {
-                sw += q.w;
-                su += q.w * ps.vx[j];
-                sv += q.w * ps.vy[j];
+                sw += q.w();
+                su += q.w() * ps.vx[j];
+                sv += q.w() * ps.vy[j];
             }
         }
         let wall_velocity = [0.0, 0.0];

@@ -93,9 +93,9 @@ impl OpenStrips {
             for q in pairs.of(i) {
                 let j = q.j as usize;
                 if ps.kind[j] == Kind::Fluid {
-                    sw += q.w;
-                    su += q.w * ps.vx[j];
-                    sv += q.w * ps.vy[j];
+                    sw += q.w();
+                    su += q.w() * ps.vx[j];
+                    sv += q.w() * ps.vy[j];
                 }
             }
             if sw > 0.0 {

@@ -7,5 +7,5 @@ mod periodic;
 
 pub use layout::{build_initial_particles, Layout};
 pub use neighbours::{GridBounds, NeighbourList};
-pub use pairs::{Pair, PairTable};
+pub use pairs::{rows_mut, Pair, PairTable};
 pub use periodic::Periodicity;

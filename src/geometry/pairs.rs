@@ -7,19 +7,43 @@ use super::NeighbourList;
 use crate::kernel::{pair_h, WendlandC2};
 use rayon::prelude::*;
 
-/// One interacting pair (i, j) seen from i.
+/// One interacting pair (i, j) seen from i, in 20 bytes: the table is streamed a dozen times
+/// per step, and at the seed's 30,000 particles in f64 (40 bytes a pair) it outgrew the
+/// processor's cache. Single precision keeps 7 digits of r_ij, W and ∇W, far below the
+/// discretisation error of the sums they enter (which are accumulated in f64).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Pair {
     pub j: u32,
-    /// r_ij = x_i − x_j (minimum image).
-    pub dx: f64,
-    pub dy: f64,
+    dx: f32,
+    dy: f32,
+    w: f32,
+    g: f32,
+}
+
+impl Pair {
+    /// x_i − x_j (minimum image).
+    #[inline(always)]
+    pub fn dx(&self) -> f64 {
+        self.dx as f64
+    }
+
+    /// y_i − y_j (minimum image).
+    #[inline(always)]
+    pub fn dy(&self) -> f64 {
+        self.dy as f64
+    }
+
     /// W(r_ij, h_ij).
-    pub w: f64,
+    #[inline(always)]
+    pub fn w(&self) -> f64 {
+        self.w as f64
+    }
+
     /// (1/r) dW/dr: ∇_i W_ij = g r_ij.
-    pub g: f64,
-    /// Coefficient of the pair in the step's pressure operator (set by the solver).
-    pub k: f64,
+    #[inline(always)]
+    pub fn g(&self) -> f64 {
+        self.g as f64
+    }
 }
 
 /// The pairs of every particle, row after row without gaps (compressed rows): the loops over
@@ -72,11 +96,10 @@ impl PairTable {
                         let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
                         row[k] = Pair {
                             j,
-                            dx,
-                            dy,
-                            w,
-                            g,
-                            k: 0.0,
+                            dx: dx as f32,
+                            dy: dy as f32,
+                            w: w as f32,
+                            g: g as f32,
                         };
                         k += 1;
                     }
@@ -90,14 +113,6 @@ impl PairTable {
         &self.pairs[self.start[i]..self.start[i + 1]]
     }
 
-    /// Visit every particle's pairs mutably, in parallel.
-    pub fn for_each_row_mut(&mut self, f: impl Fn(usize, &mut [Pair]) + Sync) {
-        rows_mut(&self.start, &mut self.pairs)
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(i, row)| f(i, row));
-    }
-
     /// Number of interacting pairs (self pairs included).
     pub fn len(&self) -> usize {
         self.pairs.len()
@@ -109,7 +124,7 @@ impl PairTable {
 }
 
 /// The rows of a compressed-row table as disjoint mutable slices.
-fn rows_mut<'a>(start: &[usize], mut rest: &'a mut [Pair]) -> Vec<&'a mut [Pair]> {
+pub fn rows_mut<'a, T>(start: &[usize], mut rest: &'a mut [T]) -> Vec<&'a mut [T]> {
     let mut rows = Vec::with_capacity(start.len().saturating_sub(1));
     for w in start.windows(2) {
         let (row, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);

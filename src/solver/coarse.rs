@@ -6,9 +6,11 @@
 //! start, a ramp of the inflow — which a Krylov method on the point part alone needs hundreds
 //! of iterations to build.
 
-use crate::geometry::{GridBounds, PairTable, Periodicity};
+use super::pcisph::SparseOperator;
+use crate::geometry::{GridBounds, Periodicity};
 use crate::particles::{Kind, Particles};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 /// Coarse cells and the factorised coarse operator.
 #[derive(Debug, Clone, Default)]
@@ -21,6 +23,9 @@ pub struct CoarseLevel {
     h: f64,
     /// Coarse cell of each particle (usize::MAX for non-fluid).
     cell_of: Vec<usize>,
+    /// The fluid particles of coarse cell c, in index order: `members[member_start[c]..member_start[c + 1]]`.
+    member_start: Vec<usize>,
+    members: Vec<u32>,
     lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
 }
 
@@ -47,51 +52,69 @@ impl CoarseLevel {
             let cy = (((y - self.y0) / self.h).floor().max(0.0) as usize).min(ny - 1);
             self.cell_of.push(cy * nx + cx);
         }
-    }
-
-    /// Build and factorise the coarse operator from the pair couplings k_ij of the fine one
-    /// (F_i = Σ_j k_ij (p_i − p_j)); `closed` adds a slight diagonal shift for the constant mode.
-    /// Done every step, so that a step depends on the state alone (bitwise replay).
-    pub fn factorise(
-        &mut self,
-        ps: &Particles,
-        pairs: &PairTable,
-        coupling: impl Fn(usize, &crate::geometry::Pair) -> f64,
-        closed: bool,
-    ) {
-        let nc = self.nx * self.ny;
-        let mut a = DMatrix::<f64>::zeros(nc, nc);
-        for i in 0..ps.len() {
-            let ci = self.cell_of[i];
-            if ci == usize::MAX {
-                continue;
-            }
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                if j == i {
-                    continue;
-                }
-                let k = coupling(i, q);
-                match ps.kind[j] {
-                    Kind::Fluid => {
-                        let cj = self.cell_of[j];
-                        a[(ci, ci)] += k;
-                        a[(ci, cj)] -= k;
-                    }
-                    // Dirichlet (p = 0) neighbours add to the diagonal only.
-                    Kind::Outlet => a[(ci, ci)] += k,
-                    // Neumann neighbours follow the fluid: no coupling to first order.
-                    Kind::Wall | Kind::Inlet => {}
-                }
+        // Counting sort of the particles by cell.
+        let nc = nx * ny;
+        self.member_start.clear();
+        self.member_start.resize(nc + 1, 0);
+        for &c in self.cell_of.iter().filter(|&&c| c != usize::MAX) {
+            self.member_start[c + 1] += 1;
+        }
+        for c in 0..nc {
+            self.member_start[c + 1] += self.member_start[c];
+        }
+        let mut next = self.member_start.clone();
+        self.members.resize(self.member_start[nc], 0);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            if c != usize::MAX {
+                self.members[next[c]] = i as u32;
+                next[c] += 1;
             }
         }
+    }
+
+    /// Build and factorise the coarse operator from the couplings k_ij of the fine one
+    /// (F_i = Σ_j k_ij (p_i − p_j)); `closed` adds a slight diagonal shift for the constant mode.
+    /// Each coarse row is summed by one task over its cell's particles in index order (the
+    /// result does not depend on the thread count); a pair within one cell adds to the diagonal
+    /// what it takes off it, and is skipped. Done every step, so that a step depends on the
+    /// state alone (bitwise replay).
+    pub fn factorise(&mut self, ps: &Particles, operator: &SparseOperator, closed: bool) {
+        let nc = self.nx * self.ny;
+        let rows: Vec<Vec<f64>> = (0..nc)
+            .into_par_iter()
+            .map(|ci| {
+                let mut row = vec![0.0; nc];
+                for &i in &self.members[self.member_start[ci]..self.member_start[ci + 1]] {
+                    let (cols, vals) = operator.row(i as usize);
+                    for (&j, &k) in cols.iter().zip(vals) {
+                        let (j, k) = (j as usize, k as f64);
+                        match ps.kind[j] {
+                            Kind::Fluid => {
+                                let cj = self.cell_of[j];
+                                if cj != ci {
+                                    row[ci] += k;
+                                    row[cj] -= k;
+                                }
+                            }
+                            // Dirichlet (p = 0) neighbours add to the diagonal only.
+                            Kind::Outlet => row[ci] += k,
+                            // Neumann neighbours follow the fluid: no coupling to first order.
+                            Kind::Wall | Kind::Inlet => {}
+                        }
+                    }
+                }
+                row
+            })
+            .collect();
+        let mut a = DMatrix::<f64>::from_fn(nc, nc, |r, c| rows[r][c]);
         let scale = (0..nc)
             .map(|c| a[(c, c)].abs())
             .fold(0.0, f64::max)
             .max(1e-300);
         for c in 0..nc {
             if a[(c, c)] == 0.0 {
-                // A cell without fluid: keep the system regular.
+                // A cell without fluid (or whose fluid has no outside coupling): keep the
+                // system regular.
                 a[(c, c)] = scale;
             } else if closed {
                 a[(c, c)] *= 1.0 + 1e-6;

@@ -5,6 +5,7 @@ mod lind2012_shifting;
 mod morris1997_viscosity;
 pub mod pcisph;
 mod time_step;
+mod vectors;
 
 use crate::boundary::adami2012_walls::interaction_velocities;
 use crate::boundary::open_strips::{OpenStrips, StripExchange};

@@ -48,9 +48,9 @@ pub(super) fn non_pressure_acceleration(
             let (mut ax, mut ay, mut wx, mut wy) = (0.0, 0.0, 0.0, 0.0);
             for q in pairs.of(i) {
                 let j = q.j as usize;
-                let r2 = q.dx * q.dx + q.dy * q.dy;
+                let r2 = q.dx() * q.dx() + q.dy() * q.dy();
                 let hij = 0.5 * (hi + ps.h[j]);
-                let g = q.g;
+                let g = q.g();
                 let rho_j = rho(j);
                 // (μ_i + μ_j) = ν (ρ_i + ρ_j); r·∇W = g r².
                 let c = ps.mass[j] * nu * (rho_i + rho_j) * g * r2

@@ -32,6 +32,7 @@ use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
+use super::vectors::{axpy, masked_dot, scaled};
 use super::{Simulation, Workspace};
 use crate::scene::RelaxationMethod;
 
@@ -201,15 +202,7 @@ fn gmres(
     let n = ps.len();
     let fluid: Vec<bool> = ps.kind.iter().map(|&k| k == Kind::Fluid).collect();
     let fluid_count = fluid.iter().filter(|&&f| f).count().max(1) as f64;
-    let dot = |a: &[f64], b: &[f64]| -> f64 {
-        let mut s = 0.0;
-        for i in 0..n {
-            if fluid[i] {
-                s += a[i] * b[i];
-            }
-        }
-        s
-    };
+    let dot = |a: &[f64], b: &[f64]| masked_dot(a, b, &fluid);
     // Right-hand side: the density residual with no pressure at all, r(0) = ρ_target − ρ*(0).
     let x0 = std::mem::take(&mut ws.p);
     ws.p = vec![0.0; n];
@@ -233,8 +226,10 @@ fn gmres(
     let f_zero = ws.laplacian.clone();
     let diagonal = laplacian_diagonal(ws, ps);
     {
-        let Workspace { coarse, pairs, .. } = &mut *ws;
-        coarse.factorise(ps, pairs, |_, q| q.k, closed);
+        let Workspace {
+            coarse, operator, ..
+        } = &mut *ws;
+        coarse.factorise(ps, operator, closed);
     }
     let coarse = std::mem::take(&mut ws.coarse);
     let apply = |ws: &mut Workspace, y: &[f64], out: &mut Vec<f64>| {
@@ -242,17 +237,17 @@ fn gmres(
         ws.p.extend_from_slice(y);
         pressure_laplacian(ws, ps, body);
         let f = &ws.laplacian;
-        out.clear();
         // In a closed box the constant pressure is in the operator's null space: a slight
         // shift of the diagonal makes the system regular without changing its other modes.
         let shift = if closed { 1e-6 } else { 0.0 };
-        out.extend((0..n).map(|i| {
-            if fluid[i] {
+        out.resize(n, 0.0);
+        out.par_iter_mut().enumerate().for_each(|(i, o)| {
+            *o = if fluid[i] {
                 f[i] - f_zero[i] + shift * diagonal[i] * y[i]
             } else {
                 0.0
-            }
-        }));
+            };
+        });
     };
     // Two-level preconditioner, multiplicative: coarse correction first, then a Jacobi sweep
     // on what it leaves, z = z_c + D⁻¹ (v − A z_c).
@@ -262,18 +257,18 @@ fn gmres(
         out.resize(n, 0.0);
         coarse.add_correction(v, out);
         apply(ws, out, az);
-        for i in 0..n {
+        out.par_iter_mut().enumerate().for_each(|(i, o)| {
             if fluid[i] && diagonal[i] != 0.0 {
-                out[i] += (v[i] - az[i]) / diagonal[i];
+                *o += (v[i] - az[i]) / diagonal[i];
             }
-        }
+        });
     };
     let mut x = x0;
     let mut r = vec![0.0; n];
     apply(ws, &x, &mut r);
-    for i in 0..n {
-        r[i] = if fluid[i] { rhs[i] - r[i] } else { 0.0 };
-    }
+    r.par_iter_mut().enumerate().for_each(|(i, r)| {
+        *r = if fluid[i] { rhs[i] - *r } else { 0.0 };
+    });
     // GMRES(K) with right preconditioning: the residual norm never grows, so a hard step can
     // only converge less, never return a worse pressure than it started from.
     let norm = |v: &[f64]| dot(v, v).sqrt();
@@ -287,7 +282,7 @@ fn gmres(
     let mut done = 0;
     let target = tolerance.map(|tol| tol * rho_rest * fluid_count.sqrt());
     if beta > 0.0 && beta.is_finite() {
-        basis.push(r.iter().map(|v| v / beta).collect());
+        basis.push(scaled(1.0 / beta, &r));
         let (mut z, mut w) = (Vec::new(), Vec::new());
         for k in 0..iterations {
             if target.is_some_and(|t| g[k].abs() < t) {
@@ -300,9 +295,7 @@ fn gmres(
             for (m, v) in basis.iter().enumerate() {
                 let h = dot(&w, v);
                 hess[m][k] = h;
-                for i in 0..n {
-                    w[i] -= h * v[i];
-                }
+                axpy(&mut w, -h, v);
             }
             let h_next = norm(&w);
             hess[k + 1][k] = h_next;
@@ -334,7 +327,7 @@ fn gmres(
             if h_next <= 1e-300 {
                 break;
             }
-            basis.push(w.iter().map(|v| v / h_next).collect());
+            basis.push(scaled(1.0 / h_next, &w));
         }
         // Back substitution for the update coefficients.
         let mut y = vec![0.0; done];
@@ -347,9 +340,7 @@ fn gmres(
         }
         for (m, z) in directions.iter().take(done).enumerate() {
             if y[m].is_finite() {
-                for i in 0..n {
-                    x[i] += y[m] * z[i];
-                }
+                axpy(&mut x, y[m], z);
             }
         }
         if closed {
@@ -367,7 +358,8 @@ fn gmres(
 /// k_ij = Δt² ρ_i m_j 8/(ρ_i + ρ_j)² r_ij·∇_iW_ij / (r_ij² + 0.01 h_ij²): the pair coefficients
 /// of F_i = Δt² ρ_i ∇·(∇p/ρ)_i = Σ_j k_ij (p_i − p_j), the compact SPH Laplacian of Cummins &
 /// Rudman 1999. Its stencil is compact, so unlike the divergence of the pressure gradient it
-/// has no checkerboard null space for a Krylov solver to fill. Computed once per step.
+/// has no checkerboard null space for a Krylov solver to fill. Computed once per step, straight
+/// into the sparse matrix the corrector applies.
 fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
     let Workspace {
         pairs,
@@ -376,24 +368,17 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
         ..
     } = ws;
     let rho_start: &[f64] = rho_start;
-    pairs.for_each_row_mut(|i, row| {
-        let fluid = ps.kind[i] == Kind::Fluid;
-        for q in row {
-            let j = q.j as usize;
-            let r2 = q.dx * q.dx + q.dy * q.dy;
-            q.k = if fluid && r2 > 0.0 {
-                let hij = 0.5 * (ps.h[i] + ps.h[j]);
-                let rs = rho_start[i] + rho_start[j];
-                dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g * r2
-                    / (r2 + 0.01 * hij * hij)
-            } else {
-                0.0
-            };
+    let coefficient = |i: usize, q: &crate::geometry::Pair| -> f64 {
+        let j = q.j as usize;
+        let r2 = q.dx() * q.dx() + q.dy() * q.dy();
+        if ps.kind[i] != Kind::Fluid || r2 <= 0.0 {
+            return 0.0;
         }
-    });
-    // The operator is applied some forty times per step: keep it as a compact sparse matrix
-    // (u32 column, f32 coefficient), a seventh of the pair table's memory traffic.
-    operator.build(ps, pairs);
+        let hij = 0.5 * (ps.h[i] + ps.h[j]);
+        let rs = rho_start[i] + rho_start[j];
+        dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2 / (r2 + 0.01 * hij * hij)
+    };
+    operator.build(ps.len(), pairs, coefficient);
 }
 
 /// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
@@ -410,46 +395,76 @@ fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, body: [f64; 2]) {
     operator.apply(p, out);
 }
 
-/// The pressure operator as a sparse matrix in rows of fluid particles.
+/// The pressure operator as a sparse matrix in compressed rows (u32 column, f32 coefficient):
+/// it is applied some forty times per step, and this is a sixth of the pair table's memory
+/// traffic.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct SparseOperator {
-    start: Vec<u32>,
+    start: Vec<usize>,
     cols: Vec<u32>,
     vals: Vec<f32>,
     row_sum: Vec<f64>,
 }
 
 impl SparseOperator {
-    fn build(&mut self, ps: &Particles, pairs: &crate::geometry::PairTable) {
-        let n = ps.len();
+    /// Rows of the pairs whose coefficient is non-zero; both passes (count, fill) in parallel.
+    fn build(
+        &mut self,
+        n: usize,
+        pairs: &crate::geometry::PairTable,
+        coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
+    ) {
+        let mut count = vec![0usize; n];
+        count.par_iter_mut().enumerate().for_each(|(i, c)| {
+            *c = pairs
+                .of(i)
+                .iter()
+                .filter(|q| coefficient(i, q) != 0.0)
+                .count();
+        });
         self.start.clear();
-        self.cols.clear();
-        self.vals.clear();
-        self.row_sum.clear();
         self.start.push(0);
-        for i in 0..n {
-            let mut sum = 0.0;
-            if ps.kind[i] == Kind::Fluid {
+        let mut at = 0;
+        for c in count {
+            at += c;
+            self.start.push(at);
+        }
+        self.cols.resize(at, 0);
+        self.vals.resize(at, 0.0);
+        self.row_sum.resize(n, 0.0);
+        let cols = crate::geometry::rows_mut(&self.start, &mut self.cols);
+        let vals = crate::geometry::rows_mut(&self.start, &mut self.vals);
+        (cols, vals, &mut self.row_sum)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (cols, vals, sum))| {
+                let mut k = 0;
+                *sum = 0.0;
                 for q in pairs.of(i) {
-                    if q.k != 0.0 {
-                        self.cols.push(q.j);
-                        self.vals.push(q.k as f32);
-                        sum += (q.k as f32) as f64;
+                    let c = coefficient(i, q);
+                    if c != 0.0 {
+                        cols[k] = q.j;
+                        vals[k] = c as f32;
+                        *sum += (c as f32) as f64;
+                        k += 1;
                     }
                 }
-            }
-            self.row_sum.push(sum);
-            self.start.push(self.cols.len() as u32);
-        }
+            });
+    }
+
+    /// Row i: its columns and coefficients.
+    pub(crate) fn row(&self, i: usize) -> (&[u32], &[f32]) {
+        let (s, e) = (self.start[i], self.start[i + 1]);
+        (&self.cols[s..e], &self.vals[s..e])
     }
 
     /// out_i = Σ_j k_ij (p_i − p_j) = p_i Σ_j k_ij − Σ_j k_ij p_j.
     fn apply(&self, p: &[f64], out: &mut [f64]) {
         out.par_iter_mut().enumerate().for_each(|(i, f)| {
-            let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+            let (cols, vals) = self.row(i);
             let mut acc = 0.0;
-            for k in s..e {
-                acc += self.vals[k] as f64 * p[self.cols[k] as usize];
+            for (&j, &k) in cols.iter().zip(vals) {
+                acc += k as f64 * p[j as usize];
             }
             *f = p[i] * self.row_sum[i] - acc;
         });
@@ -462,14 +477,11 @@ fn laplacian_diagonal(ws: &Workspace, ps: &Particles) -> Vec<f64> {
     (0..ps.len())
         .into_par_iter()
         .map(|i| {
-            if ps.kind[i] != Kind::Fluid {
-                return 0.0;
-            }
-            ws.pairs
-                .of(i)
-                .iter()
-                .filter(|q| matches!(ps.kind[q.j as usize], Kind::Fluid | Kind::Outlet))
-                .map(|q| q.k)
+            let (cols, vals) = ws.operator.row(i);
+            cols.iter()
+                .zip(vals)
+                .filter(|(&j, _)| matches!(ps.kind[j as usize], Kind::Fluid | Kind::Outlet))
+                .map(|(_, &k)| k as f64)
                 .sum()
         })
         .collect()
@@ -540,7 +552,7 @@ fn set_density_targets(
             pairs
                 .of(i)
                 .iter()
-                .map(|q| ps.mass[q.j as usize] * q.w)
+                .map(|q| ps.mass[q.j as usize] * q.w())
                 .sum()
         } else {
             rho_rest
@@ -595,7 +607,7 @@ fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64) {
         let mut rate = 0.0;
         for q in pairs.of(i) {
             let (uj, vj) = v(q.j as usize);
-            rate += ps.mass[q.j as usize] * q.g * ((ui - uj) * q.dx + (vi - vj) * q.dy);
+            rate += ps.mass[q.j as usize] * q.g() * ((ui - uj) * q.dx() + (vi - vj) * q.dy());
         }
         *t += span * rate;
     });
@@ -630,7 +642,7 @@ fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
             let mut rate = 0.0;
             for q in pairs.of(i) {
                 let j = q.j as usize;
-                rate += ps.mass[j] * q.g * ((ui - vxs[j]) * q.dx + (vi - vys[j]) * q.dy);
+                rate += ps.mass[j] * q.g() * ((ui - vxs[j]) * q.dx() + (vi - vys[j]) * q.dy());
             }
             *rho = rho_start[i] + dt * rate;
             // As a difference of changes, not of densities: in a step of 1e-9 the changes are
@@ -718,10 +730,10 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64;
             if ps.kind[j] != Kind::Fluid {
                 continue;
             }
-            sw += q.w;
-            sp += fluid_p[j] * q.w;
-            srx += rho_start[j] * q.dx * q.w;
-            sry += rho_start[j] * q.dy * q.w;
+            sw += q.w();
+            sp += fluid_p[j] * q.w();
+            srx += rho_start[j] * q.dx() * q.w();
+            sry += rho_start[j] * q.dy() * q.w();
         }
         *pb = if sw > 0.0 {
             (sp + body[0] * srx + body[1] * sry) / sw
@@ -758,9 +770,9 @@ fn pressure_acceleration(ws: &mut Workspace, ps: &Particles) {
         let (mut ax, mut ay) = (0.0, 0.0);
         for q in pairs.of(i) {
             let j = q.j as usize;
-            let c = -ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g;
-            ax += c * q.dx;
-            ay += c * q.dy;
+            let c = -ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
+            ax += c * q.dx();
+            ay += c * q.dy();
         }
         *a = [ax, ay];
     });

@@ -1,0 +1,76 @@
+//! Vector operations of the pressure solve, in parallel and deterministic: a sum is taken over
+//! fixed chunks of the vectors and the chunks' partial sums are added in chunk order, so the
+//! result is the same bitwise on any number of threads. Sequential, these loops were a quarter
+//! of a step on two threads (Amdahl's limit on the speed-up).
+
+use rayon::prelude::*;
+
+/// Elements per chunk: large enough that a chunk's work outweighs a task's overhead.
+const CHUNK: usize = 4096;
+
+/// Σ a_i b_i over the entries where `mask` is true.
+pub fn masked_dot(a: &[f64], b: &[f64], mask: &[bool]) -> f64 {
+    let partial: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .zip(mask.par_chunks(CHUNK))
+        .map(|((a, b), m)| {
+            let mut s = 0.0;
+            for ((a, b), &m) in a.iter().zip(b).zip(m) {
+                if m {
+                    s += a * b;
+                }
+            }
+            s
+        })
+        .collect();
+    partial.iter().sum()
+}
+
+/// y += α x.
+pub fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+    y.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK))
+        .for_each(|(y, x)| {
+            for (y, x) in y.iter_mut().zip(x) {
+                *y += alpha * x;
+            }
+        });
+}
+
+/// α x as a new vector.
+pub fn scaled(alpha: f64, x: &[f64]) -> Vec<f64> {
+    x.par_iter().map(|v| alpha * v).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chunked sums do not depend on the pool's size, bitwise.
+    #[test]
+    fn sums_are_independent_of_the_thread_count() {
+        let n = 3 * CHUNK + 17;
+        let a: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.4)
+            .collect();
+        let b: Vec<f64> = (0..n).map(|i| ((i * 104729) % 997) as f64 * 1e-2).collect();
+        let mask: Vec<bool> = (0..n).map(|i| i % 5 != 0).collect();
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| masked_dot(&a, &b, &mask))
+        };
+        let one = on(1);
+        assert_eq!(one.to_bits(), on(2).to_bits());
+        assert_eq!(one.to_bits(), on(3).to_bits());
+        let direct: f64 = (0..n).filter(|&i| mask[i]).map(|i| a[i] * b[i]).sum();
+        assert!((one - direct).abs() <= 1e-12 * direct.abs().max(1.0));
+        let mut y = b.clone();
+        axpy(&mut y, -0.5, &a);
+        assert!((0..n).all(|i| y[i] == b[i] + -0.5 * a[i]));
+        assert!(scaled(2.0, &a).iter().zip(&a).all(|(s, a)| *s == 2.0 * a));
+    }
+}
