@@ -45,9 +45,9 @@ fn taylor_green_energy_decay() {
     assert!(worst < 0.05, "kinetic energy off by {worst}");
 }
 
-/// Plane Poiseuille flow at steady state: u(y) = 4 U y (1 − y) within 5 % of U at 20
-/// particles across (measured: the profile is 4 % high everywhere, an effective viscosity 4 %
-/// low; the 3 % is not met at this resolution, see docs/validation.md).
+/// Plane Poiseuille flow at steady state: u(y) = 4 U y (1 − y) within 3 % of U at 20
+/// particles across (measured: 0.6 %; 4 % high everywhere before the Morris operator's lattice
+/// correction, see docs/validation.md).
 #[test]
 fn poiseuille_profile_at_steady_state() {
     let scene = Scene::load("poiseuille").unwrap();
@@ -72,7 +72,7 @@ fn poiseuille_profile_at_steady_state() {
         worst = worst.max((got - exact).abs());
         eprintln!("y = {y:.2}: u = {got:.4}, exact {exact:.4}");
     }
-    assert!(worst < 0.05, "profile off by {worst}");
+    assert!(worst < 0.03, "profile off by {worst}");
 }
 
 /// Inflow and outflow keep the mass books exactly: final = initial + in − out, and the counts

@@ -44,6 +44,9 @@ pub struct Parameters {
     pub rho_rest: f64,
     /// Kinematic viscosity ν.
     pub nu: f64,
+    /// The Morris operator's error on a perfect lattice, corrected: exact / discrete Laplacian
+    /// of a quadratic field (≈ 1.05 for h = 1.3 d; see `morris1997_viscosity`).
+    pub viscous_lattice_correction: f64,
     /// Scene body force (gx, gy).
     pub body_force: [f64; 2],
     /// Reference velocity, length (diameter) for coefficients and St.
@@ -189,6 +192,9 @@ impl Simulation {
             rho_rest: scene.fluid.density
                 * pcisph::lattice_density_factor(scene.particles.h_factor),
             nu: scene.fluid.kinematic_viscosity(),
+            viscous_lattice_correction: morris1997_viscosity::lattice_correction(
+                scene.particles.h_factor,
+            ),
             body_force: scene.body_force,
             u_ref: scene.fluid.reference_velocity,
             l_ref: scene.fluid.reference_length,
@@ -435,7 +441,7 @@ impl Simulation {
         morris1997_viscosity::non_pressure_acceleration(
             &mut self.workspace,
             &self.particles,
-            self.params.nu,
+            self.params.nu * self.params.viscous_lattice_correction,
             self.params.rho_rest,
             body,
         );

@@ -2,7 +2,14 @@
 //! a_v,i = Σ_j m_j (μ_i + μ_j) (r_ij · ∇_i W_ij) / (ρ_i ρ_j (|r_ij|² + 0.01 h_ij²)) v_ij, μ = ρ ν.
 //! Walls enter with their no-slip velocity (Adami), so the sum gives the wall shear stress;
 //! that part is kept for the viscous force on the body.
+//!
+//! On a square lattice with h = 1.3 d this sum gives the Laplacian of a quadratic field 4.7 %
+//! short (the quadrature of a kernel that reaches 2.6 spacings, and the 0.01 h² regularisation):
+//! the fluid was 5 % less viscous than the scene's Re, and a Poiseuille profile 4–5 % high. The
+//! viscosity is scaled by the exact-over-discrete ratio of that lattice ([`lattice_correction`]),
+//! as the rest density is taken from the lattice's kernel sum.
 
+use crate::kernel::WendlandC2;
 use crate::particles::Kind;
 use rayon::prelude::*;
 
@@ -66,4 +73,37 @@ pub(super) fn non_pressure_acceleration(
             *a = [ax + body[0], ay + body[1]];
             *aw = [wx, wy];
         });
+}
+
+/// 2 / L, with L the Morris sum for u = y² at the centre of a unit square lattice (volumes
+/// 1 / Σ W, as the solver's densities are the lattice's) and h = `h_factor`; the exact ∇²u is 2.
+pub(crate) fn lattice_correction(h_factor: f64) -> f64 {
+    let reach = (2.0 * h_factor).ceil() as i64 + 1;
+    let (mut laplacian, mut density) = (0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let r2 = (i * i + j * j) as f64;
+            density += WendlandC2::w(r2.sqrt(), h_factor);
+            if r2 > 0.0 {
+                let g = WendlandC2::grad_over_r(r2.sqrt(), h_factor);
+                // u_i − u_j = 0 − y_j²
+                laplacian += 2.0 * g * r2 / (r2 + 0.01 * h_factor * h_factor) * -((j * j) as f64);
+            }
+        }
+    }
+    2.0 / (laplacian / density)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The correction is the measured 4.7 % shortfall at h = 1.3 d, and it shrinks as the
+    /// kernel covers more particles.
+    #[test]
+    fn lattice_correction_of_the_morris_laplacian() {
+        let c = lattice_correction(1.3);
+        assert!((c - 1.0497).abs() < 1e-3, "{c}");
+        assert!((lattice_correction(2.0) - 1.0).abs() < c - 1.0);
+    }
 }
