@@ -7,9 +7,9 @@ use super::NeighbourList;
 use crate::kernel::{pair_h, WendlandC2};
 use rayon::prelude::*;
 
-/// One interacting pair (i, j) seen from i, in 20 bytes: the table is streamed a dozen times
-/// per step, and at the seed's 30,000 particles in f64 (40 bytes a pair) it outgrew the
-/// processor's cache. Single precision keeps 7 digits of r_ij, W and ∇W, far below the
+/// One interacting pair (i, j) seen from i, in 20 bytes (48 in f64 with the operator's
+/// coefficient): the step streams through the table a dozen times, and at 120,000 particles it
+/// is the largest array. Single precision keeps 7 digits of r_ij, W and ∇W, far below the
 /// discretisation error of the sums they enter (which are accumulated in f64).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Pair {
