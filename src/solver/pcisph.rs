@@ -368,17 +368,19 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
         ..
     } = ws;
     let rho_start: &[f64] = rho_start;
+    // Fluid rows only, and no self pair (nor a split pair's coincident members); within the
+    // kernel's support ∇W is non-zero, so every such pair has k_ij ≠ 0.
+    let couples = |i: usize, q: &crate::geometry::Pair| {
+        ps.kind[i] == Kind::Fluid && q.dx() * q.dx() + q.dy() * q.dy() > 0.0
+    };
     let coefficient = |i: usize, q: &crate::geometry::Pair| -> f64 {
         let j = q.j as usize;
         let r2 = q.dx() * q.dx() + q.dy() * q.dy();
-        if ps.kind[i] != Kind::Fluid || r2 <= 0.0 {
-            return 0.0;
-        }
         let hij = 0.5 * (ps.h[i] + ps.h[j]);
         let rs = rho_start[i] + rho_start[j];
         dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2 / (r2 + 0.01 * hij * hij)
     };
-    operator.build(ps.len(), pairs, coefficient);
+    operator.build(ps.len(), pairs, couples, coefficient);
 }
 
 /// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
@@ -407,20 +409,18 @@ pub(crate) struct SparseOperator {
 }
 
 impl SparseOperator {
-    /// Rows of the pairs whose coefficient is non-zero; both passes (count, fill) in parallel.
+    /// Rows of the pairs that `couples`, with their `coefficient`; both passes (count, fill) in
+    /// parallel, the coefficient computed once per pair.
     fn build(
         &mut self,
         n: usize,
         pairs: &crate::geometry::PairTable,
+        couples: impl Fn(usize, &crate::geometry::Pair) -> bool + Sync,
         coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
     ) {
         let mut count = vec![0usize; n];
         count.par_iter_mut().enumerate().for_each(|(i, c)| {
-            *c = pairs
-                .of(i)
-                .iter()
-                .filter(|q| coefficient(i, q) != 0.0)
-                .count();
+            *c = pairs.of(i).iter().filter(|q| couples(i, q)).count();
         });
         self.start.clear();
         self.start.push(0);
@@ -438,16 +438,12 @@ impl SparseOperator {
             .into_par_iter()
             .enumerate()
             .for_each(|(i, (cols, vals, sum))| {
-                let mut k = 0;
                 *sum = 0.0;
-                for q in pairs.of(i) {
-                    let c = coefficient(i, q);
-                    if c != 0.0 {
-                        cols[k] = q.j;
-                        vals[k] = c as f32;
-                        *sum += (c as f32) as f64;
-                        k += 1;
-                    }
+                for (k, q) in pairs.of(i).iter().filter(|q| couples(i, q)).enumerate() {
+                    let c = coefficient(i, q) as f32;
+                    cols[k] = q.j;
+                    vals[k] = c;
+                    *sum += c as f64;
                 }
             });
     }
