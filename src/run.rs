@@ -368,6 +368,7 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         particles_entered: totals.particles_entered,
         particles_left: totals.particles_left,
         backflow_removed: totals.backflow_removed,
+        wall_contacts: totals.wall_contacts,
         dt_mean: if totals.steps > 0 { t_end / steps } else { 0.0 },
         vtk_frames: 0,
         stage_seconds: StageSeconds {

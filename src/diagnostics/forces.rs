@@ -5,6 +5,8 @@
 //!   fluid within 2h, so the integral does not carry single particles' pressure noise).
 //! * Viscous: the reaction of the wall particles on the fluid in the Morris viscous sum,
 //!   −Σ_f m_f a_v,f|walls, an exact pairwise momentum exchange.
+//! * Contact: the momentum per unit time that the contact rule (`boundary::cylinder_contact`)
+//!   took from fluid particles it stopped at the surface; zero in ordinary runs.
 
 use crate::particles::{Kind, Particles};
 use crate::scene::Cylinder;
@@ -24,6 +26,7 @@ pub fn cylinder_force(
     cylinder: &Cylinder,
     spacing: f64,
     av_wall: &[[f64; 2]],
+    contact: [f64; 2],
     rho0: f64,
     u_ref: f64,
 ) -> Force {
@@ -55,7 +58,7 @@ pub fn cylinder_force(
     } else {
         0.0
     };
-    let (fx, fy) = (px * ds + vx, py * ds + vy);
+    let (fx, fy) = (px * ds + vx + contact[0], py * ds + vy + contact[1]);
     let q = 0.5 * rho0 * u_ref * u_ref * cylinder.diameter;
     Force {
         fx,

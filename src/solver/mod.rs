@@ -8,6 +8,7 @@ mod time_step;
 mod vectors;
 
 use crate::boundary::adami2012_walls::interaction_velocities;
+use crate::boundary::cylinder_contact::{push_out_of_body, Body, Contacts};
 use crate::boundary::open_strips::{OpenStrips, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
 use crate::geometry::{build_initial_particles, Layout, NeighbourList, PairTable, Periodicity};
@@ -98,6 +99,10 @@ pub struct RunTotals {
     pub particles_entered: u64,
     pub particles_left: u64,
     pub backflow_removed: u64,
+    /// Fluid particles put back on the cylinder's surface by the contact rule
+    /// (`boundary::cylinder_contact`); zero in ordinary runs.
+    #[serde(default)]
+    pub wall_contacts: u64,
     pub iterations: u64,
     pub max_density_error: f64,
     pub fluid_particle_steps: u64,
@@ -300,10 +305,11 @@ impl Simulation {
             }
             return Err(e);
         }
+        let contacts = self.keep_fluid_out_of_cylinder();
         let t4 = Instant::now();
         self.move_pairs_rigidly(dt);
         let t5 = Instant::now();
-        let force = self.commit_relaxed_state(dt);
+        let force = self.commit_relaxed_state(dt, contacts.impulse);
         let t6 = Instant::now();
         self.shift_particles(dt);
         let t7 = Instant::now();
@@ -312,6 +318,7 @@ impl Simulation {
         let exchange = self.exchange_open_boundaries();
         let t9 = Instant::now();
         self.time += dt;
+        self.totals.wall_contacts += contacts.count as u64;
         self.record_totals(&relaxation, &exchange);
         let st = &mut self.stage_times;
         st.neighbours += t1 - t0;
@@ -568,8 +575,29 @@ impl Simulation {
         )
     }
 
-    /// Write the relaxed end-of-step state into the particles; returns the force on the cylinder.
-    fn commit_relaxed_state(&mut self, dt: f64) -> Force {
+    /// A fluid particle the relaxation would leave inside the cylinder goes back onto its
+    /// surface, without its velocity into the body (a safety net that ordinary runs never use).
+    fn keep_fluid_out_of_cylinder(&mut self) -> Contacts {
+        let Some(c) = &self.scene.cylinder else {
+            return Contacts::default();
+        };
+        let body = Body {
+            center: c.center,
+            radius: 0.5 * c.diameter,
+        };
+        let ws = &mut self.workspace;
+        push_out_of_body(
+            &self.particles,
+            body,
+            self.periodicity,
+            [&mut ws.xs, &mut ws.ys, &mut ws.vxs, &mut ws.vys],
+        )
+    }
+
+    /// Write the relaxed end-of-step state into the particles; returns the force on the
+    /// cylinder, which includes the momentum `contact_impulse` the contact rule took from the
+    /// fluid in this step.
+    fn commit_relaxed_state(&mut self, dt: f64, contact_impulse: [f64; 2]) -> Force {
         let ws = &self.workspace;
         let ps = &mut self.particles;
         let kind = &ps.kind;
@@ -613,6 +641,7 @@ impl Simulation {
                 c,
                 self.scene.particles.spacing,
                 &ws.av_wall,
+                [contact_impulse[0] / dt, contact_impulse[1] / dt],
                 self.params.rho0,
                 self.params.u_ref,
             ),

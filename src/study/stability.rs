@@ -467,6 +467,7 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
             fig("nn_cv", cv),
             fig("max_gap_over_d", gap),
             fig("cd_mean", rec.mean(&rec.cd, 0.5 * t_end)),
+            fig("wall_contacts", s.totals().wall_contacts as f64),
         ],
         note: format!("ran to t = {t_end}; wake disorder measured at the end"),
     })
@@ -523,6 +524,7 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
                 "fx_mean_after",
                 after.mean(&after.fx, t_jump + 0.5 * (t_end - t_jump)),
             ),
+            fig("wall_contacts", s.totals().wall_contacts as f64),
         ],
         note: format!("jump at t = {t_jump}, run on to t = {t_end}"),
     })
