@@ -183,7 +183,7 @@ impl Simulation {
 
 /// The corrector as a Krylov method: the K corrector iterations are GMRES(K) iterations (Saad &
 /// Schultz 1986) on the step's pressure equation, right-preconditioned by the two-level
-/// preconditioner (coarse cells solved directly, then a Jacobi sweep). It converges the
+/// preconditioner (coarse cells solved directly, plus a Jacobi sweep). It converges the
 /// long-wavelength pressure modes that plain PCISPH (a Richardson iteration) leaves to the
 /// following steps — the domain-long inflow-to-outflow mode among them, whose lag otherwise
 /// rings as a pressure wave — and, unlike BiCGSTAB (tried first), its residual never grows, so
@@ -249,17 +249,18 @@ fn gmres(
             };
         });
     };
-    // Two-level preconditioner, multiplicative: coarse correction first, then a Jacobi sweep
-    // on what it leaves, z = z_c + D⁻¹ (v − A z_c).
-    let mut az = Vec::new();
-    let precondition = |ws: &mut Workspace, v: &[f64], out: &mut Vec<f64>, az: &mut Vec<f64>| {
+    // Two-level preconditioner, additive: the coarse correction plus a Jacobi sweep on the same
+    // vector, z = z_c + D⁻¹ v. The multiplicative form z_c + D⁻¹ (v − A z_c) converges a little
+    // faster per iteration but costs a second operator product: in `seed` (t = 5 and t = 30)
+    // its 10th residual was 1.2–1.3× lower, the step's density residual the same to four
+    // digits, Cd within 0.001, for 11.6 % more instructions per step.
+    let precondition = |v: &[f64], out: &mut Vec<f64>| {
         out.clear();
         out.resize(n, 0.0);
         coarse.add_correction(v, out);
-        apply(ws, out, az);
         out.par_iter_mut().enumerate().for_each(|(i, o)| {
             if fluid[i] && diagonal[i] != 0.0 {
-                *o += (v[i] - az[i]) / diagonal[i];
+                *o += v[i] / diagonal[i];
             }
         });
     };
@@ -288,7 +289,7 @@ fn gmres(
             if target.is_some_and(|t| g[k].abs() < t) {
                 break;
             }
-            precondition(ws, &basis[k], &mut z, &mut az);
+            precondition(&basis[k], &mut z);
             apply(ws, &z, &mut w);
             directions.push(std::mem::take(&mut z));
             // Modified Gram–Schmidt.
