@@ -109,11 +109,15 @@ def test_iterated_solution_does_not_depend_on_the_relaxation():
     constant, _ = run("iterated", t_end=0.1, aitken=False, omega0=0.4, max_iter=40)
     assert aitken.finished and constant.finished and not constant.unconverged
     assert sum(constant.iterations()) > sum(aitken.iterations())
-    for step, (a, c) in enumerate(zip(aitken.rows, constant.rows), start=1):
-        # Each step stops within the tolerance (rtol 1e-6, atol 1e-8) of its fixed point, and
-        # the two trajectories' differences carry over to the next steps through the fluid's
-        # state: allow the atol once per step taken so far (measured: 4.3e-8 after 10 steps).
-        assert abs(a[3] - c[3]) <= 4e-6 * abs(a[3]) + step * 1e-8, (a, c)
+    allowed = 0.0
+    for a, c in zip(aitken.rows, constant.rows):
+        # Each step stops within its tolerance max(rtol |a|, atol) (1e-6, 1e-8) of its fixed
+        # point, and the two trajectories' differences carry over to the next steps through the
+        # fluid's state: allow the sum of the tolerances of the steps taken so far. A step with a
+        # large |a| leaves a difference that a later step with a small |a| inherits (measured:
+        # 1.5e-7 at step 9, where |a| = 0.0028, after |a| = 0.13 at step 3; the sum is 3.8e-7).
+        allowed += max(1e-6 * abs(a[3]), 1e-8)
+        assert abs(a[3] - c[3]) <= allowed, (a, c, allowed)
         assert abs(a[1] - c[1]) <= 1e-9, (a, c)
 
 
