@@ -167,3 +167,61 @@ fn restored_state_replays_bitwise() {
     let again: Vec<_> = (0..30).map(|_| other.step().unwrap().force).collect();
     assert_bitwise_equal(&first, &again);
 }
+
+/// A fluid particle thrown at the cylinder faster than the wall's pressure can stop it is put
+/// back on the surface by the contact rule, counted, and its lost momentum shows in the force.
+#[test]
+fn a_particle_thrown_into_the_cylinder_stops_at_its_surface() {
+    let scene = small_cylinder()
+        .with_overrides(&[
+            "initial.velocity=\"inflow\"".into(),
+            "inflow.ramp_time=0.0".into(),
+        ])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let contacts_before = sim.totals().wall_contacts;
+    let ps = sim.particles();
+    // The fluid particle closest to the front of the cylinder (x < 0, y ≈ 0).
+    let i = (0..ps.len())
+        .filter(|&i| ps.kind[i] == Kind::Fluid && ps.x[i] < 0.0)
+        .min_by(|&a, &b| {
+            let r = |k: usize| ps.x[k].hypot(ps.y[k]);
+            r(a).total_cmp(&r(b))
+        })
+        .unwrap();
+    let (x0, y0, mass) = (ps.x[i], ps.y[i], ps.mass[i]);
+    let (nx, ny) = (x0 / x0.hypot(y0), y0 / x0.hypot(y0));
+    // Thrown straight at the centre at ten times the reference speed from just off the
+    // surface: the step (Δt cut by the CFL limit to 0.25 h / 10 U) carries it 0.03 D into the
+    // body.
+    let speed = 10.0 * scene.fluid.reference_velocity;
+    let ps = sim.particles_mut();
+    (ps.x[i], ps.y[i]) = (0.505 * nx, 0.505 * ny);
+    (ps.vx[i], ps.vy[i]) = (-speed * nx, -speed * ny);
+    let report = sim.step().unwrap();
+    let contacts = report.contacts;
+    assert_eq!(contacts.count, 1);
+    assert_eq!(sim.totals().wall_contacts, contacts_before + 1);
+    // Every fluid particle is outside the body after the step (shifting may move one by at most
+    // solver.max_shift · h after the rule).
+    let ps = sim.particles();
+    let slack = scene.solver.max_shift * scene.smoothing_length();
+    for k in (0..ps.len()).filter(|&k| ps.kind[k] == Kind::Fluid) {
+        let r = ps.x[k].hypot(ps.y[k]);
+        assert!(r >= 0.5 - slack, "particle at r = {r}");
+    }
+    // What the rule took is the momentum the particle still had into the body after the
+    // pressure had slowed it: along its throw, positive and at most m v.
+    let along = -(contacts.impulse[0] * nx + contacts.impulse[1] * ny);
+    let across = contacts.impulse[0] * ny - contacts.impulse[1] * nx;
+    eprintln!(
+        "contact impulse {along:.4e} along the throw ({across:.1e} across), m v = {:.4e}",
+        mass * speed
+    );
+    assert!(along > 0.0 && along <= mass * speed * (1.0 + 1e-12));
+    assert!(across.abs() < 0.2 * along);
+    assert!(report.force.fx.is_finite() && report.force.fy.is_finite());
+}

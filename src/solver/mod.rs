@@ -73,6 +73,9 @@ pub struct StepReport {
     pub force: Force,
     pub exchange: StripExchange,
     pub buffers: BufferExchange,
+    /// Fluid particles the contact rule put back on the cylinder's surface, and the momentum
+    /// it took from them (part of `force`).
+    pub contacts: Contacts,
 }
 
 /// Wall time spent in each stage of the step.
@@ -334,6 +337,7 @@ impl Simulation {
             force,
             exchange,
             buffers,
+            contacts,
         })
     }
 
