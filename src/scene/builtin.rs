@@ -136,12 +136,19 @@ wall_layers = 3
 u = 1.0
 ramp_time = 1.0
 
+# A cross-stream pulse (v = 0.2 sin^2, t = 5 to 7) breaks the wake's symmetry: the street is
+# developed by t = 35 instead of whenever round-off grows into it (t = 55 to 90 without it).
+[inflow.kick]
+v = 0.2
+start = 5.0
+duration = 2.0
+
 [initial]
 velocity = "rest"
 
 [time]
 dt_max = 0.01
-t_end = 150.0
+t_end = 80.0
 cfl = 0.25
 
 [solver]
@@ -154,11 +161,11 @@ y = 0.0
 
 [output]
 vtk_interval = 5.0
-snapshots = [100.0, 150.0]
+snapshots = [50.0]
 vorticity_range = 3.0
 
 [analysis]
-start = 75.0
+start = 40.0
 "#;
 
 const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:

@@ -203,6 +203,33 @@ pub struct Inflow {
     /// The inflow rises smoothly (half cosine) from 0 to (u, v) over this time; 0 = impulsive.
     #[serde(default)]
     pub ramp_time: f64,
+    /// A brief cross-stream pulse that breaks the wake's symmetry, so that vortex shedding
+    /// starts at a chosen time instead of whenever round-off grows into it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kick: Option<Kick>,
+}
+
+/// Cross-stream pulse added to the inflow: v += v_kick sin²(π (t − start) / duration) for
+/// start ≤ t ≤ start + duration (smooth at both ends; it carries net lateral momentum
+/// v_kick · duration / 2 into the domain, then none).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kick {
+    pub v: f64,
+    pub start: f64,
+    pub duration: f64,
+}
+
+impl Kick {
+    /// The pulse's cross-stream velocity at time t.
+    pub fn velocity(&self, t: f64) -> f64 {
+        let s = (t - self.start) / self.duration;
+        if (0.0..=1.0).contains(&s) {
+            self.v * (std::f64::consts::PI * s).sin().powi(2)
+        } else {
+            0.0
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -564,6 +591,30 @@ impl Scene {
             if inflow.profile == InflowProfile::Parabolic && inflow.v != 0.0 {
                 return err("inflow.v", "must be 0 between channel walls".into());
             }
+            if let Some(kick) = &inflow.kick {
+                finite("inflow.kick.v", kick.v)?;
+                finite("inflow.kick.start", kick.start)?;
+                finite("inflow.kick.duration", kick.duration)?;
+                if kick.start < 0.0 {
+                    return err(
+                        "inflow.kick.start",
+                        format!("must be ≥ 0, got {}", kick.start),
+                    );
+                }
+                if kick.duration <= 0.0 {
+                    return err(
+                        "inflow.kick.duration",
+                        format!("must be > 0, got {}", kick.duration),
+                    );
+                }
+                if d.y_boundary == YBoundary::Walls {
+                    return err(
+                        "inflow.kick",
+                        "a cross-stream pulse needs a periodic y (domain.y_boundary = \"periodic\")"
+                            .into(),
+                    );
+                }
+            }
         }
         if self.initial.velocity == InitialVelocity::Inflow && self.inflow.is_none() {
             return err(
@@ -877,6 +928,32 @@ mod tests {
         let e = scene.with_overrides(&["fluid.re=-5".into()]).unwrap_err();
         assert_eq!(e.key, "fluid.re");
         assert!(e.message.contains("positive"));
+    }
+
+    #[test]
+    fn kick_is_a_smooth_pulse_and_its_bad_values_are_named() {
+        let kick = Kick {
+            v: 0.2,
+            start: 5.0,
+            duration: 2.0,
+        };
+        assert_eq!(kick.velocity(4.99), 0.0);
+        assert_eq!(kick.velocity(7.01), 0.0);
+        assert!((kick.velocity(6.0) - 0.2).abs() < 1e-15);
+        assert!((kick.velocity(5.5) - 0.1).abs() < 1e-12);
+        let scene = Scene::load("re100").unwrap();
+        for (set, key) in [
+            ("inflow.kick.duration=0.0", "inflow.kick.duration"),
+            ("inflow.kick.start=-1.0", "inflow.kick.start"),
+            ("inflow.kick.v=nan", "inflow.kick.v"),
+        ] {
+            let e = scene.with_overrides(&[set.into()]).unwrap_err();
+            assert!(e.to_string().contains(key), "{set}: {e}");
+        }
+        let e = scene
+            .with_overrides(&["domain.y_boundary=\"walls\"".into()])
+            .unwrap_err();
+        assert_eq!(e.key, "inflow.kick", "{e}");
     }
 
     #[test]

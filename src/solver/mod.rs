@@ -758,15 +758,20 @@ impl Simulation {
         Ok(())
     }
 
-    /// The inflow at the current time, after the start-up ramp.
+    /// The inflow at the current time, after the start-up ramp and with the scene's cross-stream
+    /// kick (if any) added.
     pub fn ramped_inflow(&self) -> [f64; 2] {
-        let ramp = self.scene.inflow.as_ref().map_or(0.0, |f| f.ramp_time);
+        let inflow = self.scene.inflow.as_ref();
+        let ramp = inflow.map_or(0.0, |f| f.ramp_time);
         let factor = if ramp > 0.0 && self.time < ramp {
             0.5 * (1.0 - (std::f64::consts::PI * self.time / ramp).cos())
         } else {
             1.0
         };
-        [self.inflow[0] * factor, self.inflow[1] * factor]
+        let kick = inflow
+            .and_then(|f| f.kick.as_ref())
+            .map_or(0.0, |k| k.velocity(self.time));
+        [self.inflow[0] * factor, self.inflow[1] * factor + kick]
     }
 
     // ---- state --------------------------------------------------------------------------------
