@@ -8,10 +8,10 @@
 //! pushes by the pressure *difference* only). A particle driven at the surface faster than a
 //! few steps of relaxation can stop — the rear vortex of the inflow jump to 3 U — slips between
 //! the rings into the empty core, where nothing can bring it back. In ordinary runs the first
-//! fluid layer sits half a spacing off the surface and the rule all but never fires (twice in
-//! the `seed` case's 4,000 steps to t = 40, 17,900 particles); every contact is counted
-//! (`wall_contacts` in the run's totals and `summary.json`), and the momentum taken from the
-//! fluid goes into the force on the cylinder, so the exchange stays exact.
+//! fluid layer sits half a spacing off the surface and the rule all but never fires (9 times
+//! in the `seed` case's 10,000 steps of 17,900 particles, never in `re100`'s). Every contact is
+//! counted (`wall_contacts` in the run's totals and `summary.json`), and the momentum taken
+//! from the fluid goes into the force on the cylinder, so the exchange stays exact.
 
 use crate::geometry::Periodicity;
 use crate::particles::{Kind, Particles};

@@ -6,7 +6,7 @@
 //! * Viscous: the reaction of the wall particles on the fluid in the Morris viscous sum,
 //!   −Σ_f m_f a_v,f|walls, an exact pairwise momentum exchange.
 //! * Contact: the momentum per unit time that the contact rule (`boundary::cylinder_contact`)
-//!   took from fluid particles it stopped at the surface; zero in ordinary runs.
+//!   took from fluid particles it stopped at the surface; zero in almost every step.
 
 use crate::particles::{Kind, Particles};
 use crate::scene::Cylinder;

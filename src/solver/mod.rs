@@ -103,7 +103,7 @@ pub struct RunTotals {
     pub particles_left: u64,
     pub backflow_removed: u64,
     /// Fluid particles put back on the cylinder's surface by the contact rule
-    /// (`boundary::cylinder_contact`); zero in ordinary runs.
+    /// (`boundary::cylinder_contact`); rare in ordinary runs (9 in the `seed` case's 10,000 steps).
     #[serde(default)]
     pub wall_contacts: u64,
     pub iterations: u64,
@@ -580,7 +580,7 @@ impl Simulation {
     }
 
     /// A fluid particle the relaxation would leave inside the cylinder goes back onto its
-    /// surface, without its velocity into the body (a safety net that ordinary runs never use).
+    /// surface, without its velocity into the body (a safety net that ordinary runs rarely use).
     fn keep_fluid_out_of_cylinder(&mut self) -> Contacts {
         let Some(c) = &self.scene.cylinder else {
             return Contacts::default();
