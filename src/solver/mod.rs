@@ -190,6 +190,20 @@ pub struct Simulation {
 /// Reorder particles by cell this often (steps), for memory locality.
 const SORT_INTERVAL: u64 = 25;
 
+/// Run `f` on a thread of the current rayon pool. A step makes some six hundred parallel loops;
+/// each one started from a thread outside the pool (a CLI's main thread, an FMU importer's)
+/// hands its work to the pool and sleeps until it is done, two futex calls and a wake-up every
+/// time. Started on a worker, the loops split inline and the idle workers steal: one hand-over
+/// per call instead. Measured on `seed` (`strace -c`, `karman run`): 1,310 futex calls per step
+/// from the main thread before, 18 after; 1,000 steps on 2 threads 29–32 s before, 24–27 s after.
+fn on_worker_thread<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        f()
+    } else {
+        rayon::scope(|_| f())
+    }
+}
+
 impl Simulation {
     /// Build the particles and the stages the scene needs (validated first).
     pub fn new(scene: &Scene) -> Result<Simulation, SimError> {
@@ -283,8 +297,10 @@ impl Simulation {
 
     /// Advance one step of the stable size (capped by the scene's Δt): the seed's §2.1.
     pub fn step(&mut self) -> Result<StepReport, SimError> {
-        let dt = self.stable_time_step();
-        self.step_with(dt, dt)
+        on_worker_thread(|| {
+            let dt = self.stable_time_step();
+            self.step_with(dt, dt)
+        })
     }
 
     /// Advance one step of size `dt`, at most the stable step `stable_dt`.
@@ -351,7 +367,11 @@ impl Simulation {
                 "duration must be finite and > 0, got {duration}"
             )));
         }
-        let target = self.time + duration;
+        on_worker_thread(|| self.advance_to(self.time + duration))
+    }
+
+    /// [`Self::advance`] once its duration is checked, on a worker thread.
+    fn advance_to(&mut self, target: f64) -> Result<Vec<StepReport>, SimError> {
         let mut reports = Vec::new();
         loop {
             let remaining = target - self.time;
