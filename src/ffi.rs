@@ -552,7 +552,13 @@ pub unsafe extern "C" fn karman_write_vtk(
     guard(|| unsafe {
         let s = sim_ref(sim)?;
         let path = str_arg(path, "path")?;
-        vtk::write_frame(Path::new(path), s.sim.particles(), s.sim.time()).map_err(|e| {
+        vtk::write_frame(
+            Path::new(path),
+            s.sim.particles(),
+            s.sim.hydrostatic_pressure(),
+            s.sim.time(),
+        )
+        .map_err(|e| {
             Failure::new(
                 KarmanStatus::KARMAN_IO_ERROR,
                 format!("cannot write {path}: {e}"),

@@ -189,7 +189,7 @@ pub fn run_scene(
         }
         if let Some(vtk) = &mut w.vtk {
             if t + 1e-9 >= *next_vtk {
-                vtk.write(sim.particles(), t)?;
+                vtk.write(sim.particles(), sim.hydrostatic_pressure(), t)?;
                 while *next_vtk <= t + 1e-9 {
                     *next_vtk += vtk_interval;
                 }
@@ -206,7 +206,7 @@ pub fn run_scene(
     // The initial state is frame 0 of the VTK series.
     if let Some(w) = &mut writers {
         if let Some(vtk) = &mut w.vtk {
-            if let Err(e) = vtk.write(sim.particles(), 0.0) {
+            if let Err(e) = vtk.write(sim.particles(), sim.hydrostatic_pressure(), 0.0) {
                 outcome = Err(format!("writing VTK: {e}"));
             }
             next_vtk = vtk_interval;

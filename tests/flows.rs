@@ -225,3 +225,57 @@ fn a_particle_thrown_into_the_cylinder_stops_at_its_surface() {
     assert!(across.abs() < 0.2 * along);
     assert!(report.force.fx.is_finite() && report.force.fy.is_finite());
 }
+
+/// In an open domain a streamwise frame acceleration is balanced by the hydrostatic pressure
+/// ρ0 f_x (x − x_max): from one state, steps with and without it move the fluid identically
+/// (bitwise), the reported pressure differs by that field, and the force by the Froude–Krylov
+/// force ρ0 π R² a.
+#[test]
+fn a_streamwise_frame_acceleration_adds_its_hydrostatic_pressure_and_froude_krylov_force() {
+    let scene = small_cylinder()
+        .with_overrides(&["particles.spacing=0.2".into()])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let start = sim.save_state();
+    // Small enough that the body-force limit 0.25 √(h/a) leaves Δt as it is.
+    let a = 5.0;
+    let (probe_x, probe_y) = (-1.5, 0.3);
+    let run = |sim: &mut Simulation, accel: f64| {
+        sim.restore_state(&start);
+        sim.set_frame_acceleration(accel, 0.0).unwrap();
+        let reports: Vec<_> = (0..10).map(|_| sim.step().unwrap()).collect();
+        (
+            reports,
+            sim.particles().clone(),
+            sim.probe(probe_x, probe_y),
+        )
+    };
+    let (plain, still, probe_still) = run(&mut sim, 0.0);
+    let (pushed, moved, probe_moved) = run(&mut sim, a);
+    assert_eq!(still, moved, "the fluid felt the balanced acceleration");
+    let rho0 = scene.fluid.density;
+    // The fluid feels −a: p_h = ρ0 (−a) (x − x_max), positive upstream.
+    let hydrostatic = -rho0 * a * (probe_x - scene.domain.x_max);
+    assert!(
+        (probe_moved.p - probe_still.p - hydrostatic).abs() < 1e-9 * hydrostatic.abs(),
+        "probe p {} against {} + {hydrostatic}",
+        probe_moved.p,
+        probe_still.p
+    );
+    assert_eq!(probe_moved.u, probe_still.u);
+    let radius = 0.5 * scene.cylinder.as_ref().unwrap().diameter;
+    let froude_krylov = rho0 * std::f64::consts::PI * radius * radius * a;
+    for (p, q) in plain.iter().zip(&pushed) {
+        assert_eq!(p.dt, q.dt);
+        assert!(
+            (q.force.fx - p.force.fx - froude_krylov).abs() < 1e-9 * froude_krylov,
+            "{} − {} against {froude_krylov}",
+            q.force.fx,
+            p.force.fx
+        );
+        assert_eq!(q.force.fy, p.force.fy);
+    }
+}

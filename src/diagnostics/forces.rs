@@ -7,6 +7,12 @@
 //!   −Σ_f m_f a_v,f|walls, an exact pairwise momentum exchange.
 //! * Contact: the momentum per unit time that the contact rule (`boundary::cylinder_contact`)
 //!   took from fluid particles it stopped at the surface; zero in almost every step.
+//! * Hydrostatic: the particles carry the pressure without the part p_h = ∂p_h/∂x (x − x_ref)
+//!   that balances a streamwise body acceleration (`solver::hydrostatic`); the caller adds its
+//!   exact integral, −∂p_h/∂x π R² (the Froude–Krylov force). On the ring, of radius R − d/2,
+//!   the linear field would give only (R − d/2)/R of it.
+//!
+//! The last two come in as `added`, a force computed elsewhere.
 
 use crate::particles::{Kind, Particles};
 use crate::scene::Cylinder;
@@ -26,7 +32,7 @@ pub fn cylinder_force(
     cylinder: &Cylinder,
     spacing: f64,
     av_wall: &[[f64; 2]],
-    contact: [f64; 2],
+    added: [f64; 2],
     rho0: f64,
     u_ref: f64,
 ) -> Force {
@@ -58,7 +64,7 @@ pub fn cylinder_force(
     } else {
         0.0
     };
-    let (fx, fy) = (px * ds + vx + contact[0], py * ds + vy + contact[1]);
+    let (fx, fy) = (px * ds + vx + added[0], py * ds + vy + added[1]);
     let q = 0.5 * rho0 * u_ref * u_ref * cylinder.diameter;
     Force {
         fx,

@@ -260,7 +260,11 @@ impl Instance {
         let t = sim.time();
         if force || interval <= 0.0 || t >= self.next_vtk - 1e-9 * interval.max(1.0) {
             series
-                .write(sim.particles(), self.start_time + t)
+                .write(
+                    sim.particles(),
+                    sim.hydrostatic_pressure(),
+                    self.start_time + t,
+                )
                 .map_err(|e| format!("cannot write a VTK frame: {e}"))?;
             if interval > 0.0 {
                 while self.next_vtk <= t + 1e-9 * interval.max(1.0) {

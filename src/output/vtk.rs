@@ -3,6 +3,7 @@
 //! frame, so it always lists exactly the frames on disk.
 
 use crate::particles::Particles;
+use crate::solver::hydrostatic::HydrostaticPressure;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use vtkio::model::{
@@ -12,14 +13,22 @@ use vtkio::model::{
 
 /// Write one frame of the particles (fluid, walls and strips; the field `kind` tells them apart:
 /// 0 fluid, 1 wall, 2 inlet, 3 outlet). `level` is the resolution level (0 finest), `pair` the
-/// id of a particle's split/merge pair (0 = free), `diameter` its current diameter.
-pub fn write_frame(path: &Path, ps: &Particles, time: f64) -> io::Result<()> {
+/// id of a particle's split/merge pair (0 = free), `diameter` its current diameter. `pressure`
+/// is the whole pressure: the particles' own plus the `hydrostatic` part that balances a
+/// streamwise body acceleration ([`crate::Simulation::hydrostatic_pressure`]).
+pub fn write_frame(
+    path: &Path,
+    ps: &Particles,
+    hydrostatic: HydrostaticPressure,
+    time: f64,
+) -> io::Result<()> {
     let n = ps.len();
     let points: Vec<f64> = (0..n).flat_map(|i| [ps.x[i], ps.y[i], 0.0]).collect();
     let velocity: Vec<f64> = (0..n).flat_map(|i| [ps.vx[i], ps.vy[i], 0.0]).collect();
     let kind: Vec<i32> = ps.kind.iter().map(|&k| k as i32).collect();
     let level: Vec<i32> = ps.level.iter().map(|&l| l as i32).collect();
     let pair: Vec<i32> = ps.pair.iter().map(|&p| p as i32).collect();
+    let pressure: Vec<f64> = (0..n).map(|i| ps.p[i] + hydrostatic.at(ps.x[i])).collect();
     let scalar = |name: &str, v: &[f64]| Attribute::scalars(name, 1).with_data(v.to_vec());
     let cells = Cells {
         cell_verts: VertexNumbers::XML {
@@ -39,7 +48,7 @@ pub fn write_frame(path: &Path, ps: &Particles, time: f64) -> io::Result<()> {
             data: Attributes {
                 point: vec![
                     Attribute::vectors("velocity").with_data(velocity),
-                    scalar("pressure", &ps.p),
+                    scalar("pressure", &pressure),
                     scalar("density", &ps.rho),
                     scalar("vorticity", &ps.vorticity),
                     scalar("mass", &ps.mass),
@@ -78,9 +87,14 @@ impl VtkSeries {
         self.frames.len()
     }
 
-    pub fn write(&mut self, ps: &Particles, time: f64) -> io::Result<()> {
+    pub fn write(
+        &mut self,
+        ps: &Particles,
+        hydrostatic: HydrostaticPressure,
+        time: f64,
+    ) -> io::Result<()> {
         let name = format!("particles_{:05}.vtu", self.frames.len());
-        write_frame(&self.dir.join(&name), ps, time)?;
+        write_frame(&self.dir.join(&name), ps, hydrostatic, time)?;
         self.frames.push((time, name));
         self.write_pvd()
     }

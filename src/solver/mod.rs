@@ -1,6 +1,7 @@
 //! The simulation: state, the step, and the co-simulation controls (inflow, frame acceleration).
 
 mod coarse;
+pub mod hydrostatic;
 mod lind2012_shifting;
 mod morris1997_viscosity;
 pub mod pcisph;
@@ -17,6 +18,7 @@ use crate::multiresolution::split_merge::{self, pair_members, BufferExchange};
 use crate::multiresolution::{BufferTotals, Regions};
 use crate::particles::{Kind, Particles};
 use crate::scene::{InitialVelocity, Scene, SceneError, XBoundary};
+use hydrostatic::HydrostaticPressure;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
@@ -458,6 +460,32 @@ impl Simulation {
         reordered
     }
 
+    /// The body acceleration the fluid feels: all of it in a closed or periodic box, only the
+    /// cross-stream part in an open domain, where the streamwise part is the gradient of the
+    /// hydrostatic pressure (`hydrostatic.rs`).
+    fn unbalanced_body_acceleration(&self) -> [f64; 2] {
+        let f = self.params.body_acceleration(self.frame_acceleration);
+        if self.open.is_some() {
+            [0.0, f[1]]
+        } else {
+            f
+        }
+    }
+
+    /// The hydrostatic pressure that balances the streamwise body acceleration of an open
+    /// domain (zero otherwise): the particles carry the rest, p' = p − p_h.
+    pub fn hydrostatic_pressure(&self) -> HydrostaticPressure {
+        match &self.open {
+            Some(open) => HydrostaticPressure {
+                // The fluid's density ρ0 (mass per area), not the summation density at rest.
+                gradient: self.params.rho0
+                    * self.params.body_acceleration(self.frame_acceleration)[0],
+                x_ref: open.x_max,
+            },
+            None => HydrostaticPressure::default(),
+        }
+    }
+
     /// Adami: the no-slip velocity each wall particle shows the fluid.
     fn extrapolate_wall_velocity(&mut self) {
         interaction_velocities(
@@ -469,7 +497,7 @@ impl Simulation {
 
     /// Morris viscosity plus body force and frame acceleration, at the step's start.
     fn viscous_and_body_forces(&mut self) {
-        let body = self.params.body_acceleration(self.frame_acceleration);
+        let body = self.unbalanced_body_acceleration();
         morris1997_viscosity::non_pressure_acceleration(
             &mut self.workspace,
             &self.particles,
@@ -622,6 +650,7 @@ impl Simulation {
     /// cylinder, which includes the momentum `contact_impulse` the contact rule took from the
     /// fluid in this step.
     fn commit_relaxed_state(&mut self, dt: f64, contact_impulse: [f64; 2]) -> Force {
+        let hydrostatic = self.hydrostatic_pressure();
         let ws = &self.workspace;
         let ps = &mut self.particles;
         let kind = &ps.kind;
@@ -665,7 +694,10 @@ impl Simulation {
                 c,
                 self.scene.particles.spacing,
                 &ws.av_wall,
-                [contact_impulse[0] / dt, contact_impulse[1] / dt],
+                [
+                    contact_impulse[0] / dt + hydrostatic.froude_krylov_force(c.diameter),
+                    contact_impulse[1] / dt,
+                ],
                 self.params.rho0,
                 self.params.u_ref,
             ),
@@ -869,16 +901,19 @@ impl Simulation {
         self.workspace.neighbours.pair_count()
     }
 
-    /// Vorticity, velocity and pressure at a point by Shepard interpolation over the fluid.
+    /// Vorticity, velocity and pressure at a point by Shepard interpolation over the fluid (the
+    /// pressure with its hydrostatic part, exact at the point).
     pub fn probe(&self, x: f64, y: f64) -> ProbeValues {
-        probe_values(
+        let mut values = probe_values(
             &self.particles,
             self.periodicity,
             self.params.h_max,
             x,
             y,
             None,
-        )
+        );
+        values.p += self.hydrostatic_pressure().at(x);
+        values
     }
 
     /// Values at the scene's probes.

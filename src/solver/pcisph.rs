@@ -91,11 +91,11 @@ impl Simulation {
     /// pressure in the workspace (`xs, ys, vxs, vys, rho_star, p, ap`); the particles are not
     /// touched, so a step found unstable afterwards leaves the state at the step's start.
     pub(super) fn relax_density(&mut self, dt: f64, stable_dt: f64) -> Relaxation {
+        let body = self.unbalanced_body_acceleration();
         let ps = &self.particles;
         let ws = &mut self.workspace;
         let n = ps.len();
         let rho_rest = self.params.rho_rest;
-        let body = self.params.body_acceleration(self.frame_acceleration);
         ws.p.clear();
         ws.ap.clear();
         let memory = self.scene.solver.pressure_memory;

@@ -16,7 +16,9 @@ impl Simulation {
         dt = dt.min(0.125 * h * h / self.params.nu);
         let body = self.params.body_acceleration(self.frame_acceleration);
         // The body force only: the pressure acceleration is the incompressibility correction,
-        // which scales as 1/Δt² itself; letting it shrink Δt would feed back on itself.
+        // which scales as 1/Δt² itself; letting it shrink Δt would feed back on itself. All of
+        // f, although in an open domain the fluid feels only f_y (`hydrostatic.rs`): the
+        // conservative choice while a master may change f at every communication point.
         let amax = body[0].hypot(body[1]);
         if amax > 0.0 {
             dt = dt.min(0.25 * (h / amax).sqrt());

@@ -61,7 +61,7 @@ pub fn cases() -> Vec<Case> {
         Case { name: "inflow-reversal", group: "extreme", run: inflow_reversal,
             expectation: "inflow 1 → −1: a clear refusal (the inflow strip cannot turn into an outflow), the state unchanged, the run going on" },
         Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
-            expectation: "a = 100 U²/D: Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 15 %" },
+            expectation: "a = 100 U²/D streamwise: Δt set by the body-force limit 0.25 √(h/a); stable; the open domain's hydrostatic pressure balances it, so the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 5 %" },
         Case { name: "long-communication-step", group: "co-simulation", run: long_step,
             expectation: "one call advancing h = 5 with Δt ≤ 0.005 (0.5 at the quick size): exact end time, ⌈h/Δt⌉ sub-steps, none above the limit, stable" },
         Case { name: "tiny-communication-step", group: "co-simulation", run: tiny_step,
@@ -581,7 +581,7 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
     let dt = after.dt.iter().copied().fold(0.0, f64::max);
     Ok(Outcome {
         passed: after.max_density_error < sc.solver.density_error_limit
-            && (ratio - 1.0).abs() <= 0.15
+            && (ratio - 1.0).abs() <= 0.05
             && dt <= body_limit * (1.0 + 1e-9),
         figures: vec![
             fig("a", a),

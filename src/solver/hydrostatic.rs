@@ -1,0 +1,57 @@
+//! The hydrostatic part of the pressure in an open domain.
+//!
+//! With the inflow strip prescribing the velocity and the outlet holding p = 0 at x = x_max, the
+//! streamwise part f_x of a uniform body acceleration (body force minus the frame acceleration
+//! of a moving cylinder) is the gradient of p_h = ρ0 f_x (x − x_max), and p_h balances it
+//! whatever the flow: p = p' + p_h, and (v, p') solve the same problem without f_x. The
+//! relaxation works on p' and the fluid never feels f_x. Left in the discrete momentum equation,
+//! f_x had to be cancelled by the SPH gradient of a steep linear pressure on disordered
+//! particles, which errs by a few per cent of it: with a frame acceleration of 100 U²/D the
+//! velocity near the cylinder's front grew to 8 U and the step went unstable within 0.8 D/U.
+//! The particles carry p' (so the next step's warm start does not depend on how far shifting or
+//! a split moved them); VTK frames and probes, and through them the FMU and the C ABI, report
+//! the whole p = p' + p_h; the force on the cylinder takes p_h's share exactly, −ρ0 f_x π R²
+//! (the Froude–Krylov force), instead of integrating a linear field over the wall ring.
+//! A cross-stream f_y has no such balance in a domain periodic in y; it stays a body force.
+
+/// p_h(x) = ρ0 f_x (x − x_max); zero without an outlet or a streamwise body acceleration.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HydrostaticPressure {
+    /// ∂p_h/∂x = ρ0 f_x.
+    pub gradient: f64,
+    /// Where p_h = 0: the outflow boundary.
+    pub x_ref: f64,
+}
+
+impl HydrostaticPressure {
+    #[inline]
+    pub fn at(&self, x: f64) -> f64 {
+        if self.gradient == 0.0 {
+            0.0
+        } else {
+            self.gradient * (x - self.x_ref)
+        }
+    }
+
+    /// −∮ p_h n dS over a cylinder of this diameter: −∂p_h/∂x π D²/4 along x.
+    pub fn froude_krylov_force(&self, diameter: f64) -> f64 {
+        -self.gradient * std::f64::consts::PI * 0.25 * diameter * diameter
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_at_the_outlet_and_linear_upstream() {
+        let p = HydrostaticPressure {
+            gradient: -100.0,
+            x_ref: 6.0,
+        };
+        assert_eq!(p.at(6.0), 0.0);
+        assert_eq!(p.at(-3.0), 900.0);
+        assert_eq!(HydrostaticPressure::default().at(-3.0), 0.0);
+        assert!((p.froude_krylov_force(1.0) - 25.0 * std::f64::consts::PI).abs() < 1e-12);
+    }
+}
