@@ -226,14 +226,17 @@ fn a_particle_thrown_into_the_cylinder_stops_at_its_surface() {
     assert!(report.force.fx.is_finite() && report.force.fy.is_finite());
 }
 
-/// In an open domain a streamwise frame acceleration is balanced by the hydrostatic pressure
-/// ρ0 f_x (x − x_max): from one state, steps with and without it move the fluid identically
-/// (bitwise), the reported pressure differs by that field, and the force by the Froude–Krylov
-/// force ρ0 π R² a.
+/// With `solver.hydrostatic_balance` a streamwise frame acceleration is balanced by the
+/// hydrostatic pressure ρ0 f_x (x − x_max): from one state, steps with and without it move the
+/// fluid identically (bitwise), the reported pressure differs by that field, and the force by
+/// the Froude–Krylov force ρ0 π R² a. Without the option the fluid feels it.
 #[test]
 fn a_streamwise_frame_acceleration_adds_its_hydrostatic_pressure_and_froude_krylov_force() {
     let scene = small_cylinder()
-        .with_overrides(&["particles.spacing=0.2".into()])
+        .with_overrides(&[
+            "particles.spacing=0.2".into(),
+            "solver.hydrostatic_balance=true".into(),
+        ])
         .unwrap();
     let mut sim = Simulation::new(&scene).unwrap();
     for _ in 0..20 {
@@ -278,4 +281,14 @@ fn a_streamwise_frame_acceleration_adds_its_hydrostatic_pressure_and_froude_kryl
         );
         assert_eq!(q.force.fy, p.force.fy);
     }
+    // The default: the fluid feels the acceleration (the far field moves with the frame).
+    let felt = scene
+        .with_overrides(&["solver.hydrostatic_balance=false".into()])
+        .unwrap();
+    let mut sim = Simulation::new(&felt).unwrap();
+    sim.restore_state(&start);
+    sim.set_frame_acceleration(a, 0.0).unwrap();
+    sim.step().unwrap();
+    assert_eq!(sim.hydrostatic_pressure().at(-3.0), 0.0);
+    assert_ne!(sim.particles().vx, still.vx);
 }

@@ -307,6 +307,14 @@ pub struct Solver {
     /// errors of 15–20 % occur in stable runs where particles crowd at a rear stagnation point.
     #[serde(default = "default_density_error_limit")]
     pub density_error_limit: f64,
+    /// Open domains only: balance the streamwise body acceleration f_x (body force minus frame
+    /// acceleration) by the hydrostatic pressure ρ0 f_x (x − x_max) instead of letting it
+    /// accelerate the fluid (`solver/hydrostatic.rs`). For a far field that does not accelerate
+    /// with the frame — an inflow held fixed while the frame accelerates, an open channel under
+    /// a streamwise body force. Off for the moving-cylinder recipe (`docs/cosimulation.md`),
+    /// where the inflow follows the frame and the fluid accelerates with it.
+    #[serde(default)]
+    pub hydrostatic_balance: bool,
 }
 
 impl Default for Solver {
@@ -321,6 +329,7 @@ impl Default for Solver {
             shifting: default_shifting(),
             max_shift: default_max_shift(),
             density_error_limit: default_density_error_limit(),
+            hydrostatic_balance: false,
         }
     }
 }
@@ -729,6 +738,14 @@ impl Scene {
             );
         }
         positive("solver.density_error_limit", s.density_error_limit)?;
+        if s.hydrostatic_balance && d.x_boundary != XBoundary::InflowOutflow {
+            return err(
+                "solver.hydrostatic_balance",
+                "needs an open domain (domain.x_boundary = \"inflow-outflow\"): a periodic box \
+                 has no outlet to hold the hydrostatic pressure's level"
+                    .into(),
+            );
+        }
 
         for (i, p) in self.probes.iter().enumerate() {
             finite(&format!("probes[{i}].x"), p.x)?;
@@ -966,6 +983,19 @@ mod tests {
         assert_eq!(s.inflow.as_ref().unwrap().u, 0.5);
         let e = scene.with_overrides(&["no.such.key=1".into()]).unwrap_err();
         assert!(e.to_string().contains("no.such.key"), "{e}");
+    }
+
+    #[test]
+    fn hydrostatic_balance_needs_an_open_domain() {
+        let open = Scene::load("seed-single").unwrap();
+        assert!(open
+            .with_overrides(&["solver.hydrostatic_balance=true".into()])
+            .is_ok());
+        let e = Scene::load("poiseuille")
+            .unwrap()
+            .with_overrides(&["solver.hydrostatic_balance=true".into()])
+            .unwrap_err();
+        assert_eq!(e.key, "solver.hydrostatic_balance", "{e}");
     }
 
     #[test]

@@ -1,18 +1,29 @@
-//! The hydrostatic part of the pressure in an open domain.
+//! The hydrostatic part of the pressure in an open domain (`solver.hydrostatic_balance`).
 //!
 //! With the inflow strip prescribing the velocity and the outlet holding p = 0 at x = x_max, the
-//! streamwise part f_x of a uniform body acceleration (body force minus the frame acceleration
-//! of a moving cylinder) is the gradient of p_h = ρ0 f_x (x − x_max), and p_h balances it
-//! whatever the flow: p = p' + p_h, and (v, p') solve the same problem without f_x. The
-//! relaxation works on p' and the fluid never feels f_x. Left in the discrete momentum equation,
-//! f_x had to be cancelled by the SPH gradient of a steep linear pressure on disordered
-//! particles, which errs by a few per cent of it: with a frame acceleration of 100 U²/D the
-//! velocity near the cylinder's front grew to 8 U and the step went unstable within 0.8 D/U.
-//! The particles carry p' (so the next step's warm start does not depend on how far shifting or
-//! a split moved them); VTK frames and probes, and through them the FMU and the C ABI, report
-//! the whole p = p' + p_h; the force on the cylinder takes p_h's share exactly, −ρ0 f_x π R²
-//! (the Froude–Krylov force), instead of integrating a linear field over the wall ring.
-//! A cross-stream f_y has no such balance in a domain periodic in y; it stays a body force.
+//! streamwise part f_x of a uniform body acceleration (body force minus the frame acceleration)
+//! is the gradient of p_h = ρ0 f_x (x − x_max), and p = p' + p_h turns the problem into the same
+//! one without f_x. Which of the two the SPH pressure should carry depends on the far field:
+//! * **It accelerates with the frame** — the moving-cylinder recipe, inflow U − V_c(t) with the
+//!   frame acceleration a_c = dV_c/dt: the fluid must feel f_x = −a_c, which moves it along
+//!   without any pressure gradient. Balancing f_x instead would leave p' the gradient −p_h to
+//!   build. Measured (inline oscillation of 0.2 D at f = 0.25 U/D, a_max = 0.49 U²/D, compact
+//!   Re = 100 domain, a temporary program): rms step-to-step change of Fx 0.41 against 0.33,
+//!   largest density error 0.12 against 0.09.
+//!   Hence the default: off.
+//! * **It does not** — the inflow held while the frame accelerates, an open channel under a
+//!   streamwise body force: the pressure must hold the fluid back, and left in the momentum
+//!   equation f_x has to be cancelled by the SPH gradient of a steep linear pressure on
+//!   disordered particles, which errs by a few per cent of it. With a frame acceleration of
+//!   100 U²/D the velocity at the cylinder's front grew to 8 U and the step went unstable
+//!   within 0.8 D/U; balanced, the run is steady and reads the Froude–Krylov force to 0.03 %.
+//!
+//! When balanced, the fluid does not feel f_x; the particles carry p' (so the next step's warm
+//! start does not depend on how far shifting or a split moved them); VTK frames and probes, and
+//! through them the C ABI, report the whole p = p' + p_h; the force on the cylinder takes p_h's
+//! share exactly, −ρ0 f_x π R² (the Froude–Krylov force), instead of integrating a linear field
+//! over the wall ring. A cross-stream f_y has no such balance in a domain periodic in y; it
+//! stays a body force.
 
 /// p_h(x) = ρ0 f_x (x − x_max); zero without an outlet or a streamwise body acceleration.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -460,29 +460,32 @@ impl Simulation {
         reordered
     }
 
-    /// The body acceleration the fluid feels: all of it in a closed or periodic box, only the
-    /// cross-stream part in an open domain, where the streamwise part is the gradient of the
-    /// hydrostatic pressure (`hydrostatic.rs`).
+    /// The body acceleration the fluid feels: all of it, but for the streamwise part that
+    /// `solver.hydrostatic_balance` gives to the hydrostatic pressure (`hydrostatic.rs`).
     fn unbalanced_body_acceleration(&self) -> [f64; 2] {
         let f = self.params.body_acceleration(self.frame_acceleration);
-        if self.open.is_some() {
+        if self.hydrostatic_balance() {
             [0.0, f[1]]
         } else {
             f
         }
     }
 
-    /// The hydrostatic pressure that balances the streamwise body acceleration of an open
-    /// domain (zero otherwise): the particles carry the rest, p' = p − p_h.
+    fn hydrostatic_balance(&self) -> bool {
+        self.open.is_some() && self.scene.solver.hydrostatic_balance
+    }
+
+    /// The hydrostatic pressure that balances the streamwise body acceleration under
+    /// `solver.hydrostatic_balance` (zero otherwise): the particles carry the rest, p' = p − p_h.
     pub fn hydrostatic_pressure(&self) -> HydrostaticPressure {
         match &self.open {
-            Some(open) => HydrostaticPressure {
+            Some(open) if self.scene.solver.hydrostatic_balance => HydrostaticPressure {
                 // The fluid's density ρ0 (mass per area), not the summation density at rest.
                 gradient: self.params.rho0
                     * self.params.body_acceleration(self.frame_acceleration)[0],
                 x_ref: open.x_max,
             },
-            None => HydrostaticPressure::default(),
+            _ => HydrostaticPressure::default(),
         }
     }
 

@@ -61,7 +61,7 @@ pub fn cases() -> Vec<Case> {
         Case { name: "inflow-reversal", group: "extreme", run: inflow_reversal,
             expectation: "inflow 1 → −1: a clear refusal (the inflow strip cannot turn into an outflow), the state unchanged, the run going on" },
         Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
-            expectation: "a = 100 U²/D streamwise: Δt set by the body-force limit 0.25 √(h/a); stable; the open domain's hydrostatic pressure balances it, so the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 5 %" },
+            expectation: "a = 100 U²/D streamwise with the inflow held (solver.hydrostatic_balance: the far field does not follow the frame): Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 5 %" },
         Case { name: "long-communication-step", group: "co-simulation", run: long_step,
             expectation: "one call advancing h = 5 with Δt ≤ 0.005 (0.5 at the quick size): exact end time, ⌈h/Δt⌉ sub-steps, none above the limit, stable" },
         Case { name: "tiny-communication-step", group: "co-simulation", run: tiny_step,
@@ -561,7 +561,14 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
     } else {
         (4.0, 6.0)
     };
-    let sc = scene(true, &["fluid.re=20.0", "inflow.ramp_time=0.2"])?;
+    let sc = scene(
+        true,
+        &[
+            "fluid.re=20.0",
+            "inflow.ramp_time=0.2",
+            "solver.hydrostatic_balance=true",
+        ],
+    )?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t1, &mut rec)?;
