@@ -464,28 +464,32 @@ impl Simulation {
     /// `solver.hydrostatic_balance` gives to the hydrostatic pressure (`hydrostatic.rs`).
     fn unbalanced_body_acceleration(&self) -> [f64; 2] {
         let f = self.params.body_acceleration(self.frame_acceleration);
-        if self.hydrostatic_balance() {
+        if self.balancing_outlet().is_some() {
             [0.0, f[1]]
         } else {
             f
         }
     }
 
-    fn hydrostatic_balance(&self) -> bool {
-        self.open.is_some() && self.scene.solver.hydrostatic_balance
+    /// The outlet that holds the hydrostatic pressure's level, when `solver.hydrostatic_balance`
+    /// is on (the scene's validation allows it in open domains only).
+    fn balancing_outlet(&self) -> Option<&OpenStrips> {
+        self.open
+            .as_ref()
+            .filter(|_| self.scene.solver.hydrostatic_balance)
     }
 
     /// The hydrostatic pressure that balances the streamwise body acceleration under
     /// `solver.hydrostatic_balance` (zero otherwise): the particles carry the rest, p' = p − p_h.
     pub fn hydrostatic_pressure(&self) -> HydrostaticPressure {
-        match &self.open {
-            Some(open) if self.scene.solver.hydrostatic_balance => HydrostaticPressure {
+        match self.balancing_outlet() {
+            Some(open) => HydrostaticPressure {
                 // The fluid's density ρ0 (mass per area), not the summation density at rest.
                 gradient: self.params.rho0
                     * self.params.body_acceleration(self.frame_acceleration)[0],
                 x_ref: open.x_max,
             },
-            _ => HydrostaticPressure::default(),
+            None => HydrostaticPressure::default(),
         }
     }
 
@@ -651,7 +655,7 @@ impl Simulation {
 
     /// Write the relaxed end-of-step state into the particles; returns the force on the
     /// cylinder, which includes the momentum `contact_impulse` the contact rule took from the
-    /// fluid in this step.
+    /// fluid in this step and the Froude–Krylov force of the hydrostatic pressure, if balanced.
     fn commit_relaxed_state(&mut self, dt: f64, contact_impulse: [f64; 2]) -> Force {
         let hydrostatic = self.hydrostatic_pressure();
         let ws = &self.workspace;
