@@ -26,6 +26,8 @@ pub struct CoarseLevel {
     /// The fluid particles of coarse cell c, in index order: `members[member_start[c]..member_start[c + 1]]`.
     member_start: Vec<usize>,
     members: Vec<u32>,
+    /// The coarse operator's rows before factorisation (scratch).
+    rows: Vec<f64>,
     lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
 }
 
@@ -81,10 +83,13 @@ impl CoarseLevel {
     /// state alone (bitwise replay).
     pub fn factorise(&mut self, ps: &Particles, operator: &SparseOperator, closed: bool) {
         let nc = self.nx * self.ny;
-        let rows: Vec<Vec<f64>> = (0..nc)
-            .into_par_iter()
-            .map(|ci| {
-                let mut row = vec![0.0; nc];
+        // Row-major, kept between steps.
+        let mut rows = std::mem::take(&mut self.rows);
+        rows.clear();
+        rows.resize(nc * nc, 0.0);
+        rows.par_chunks_mut(nc.max(1))
+            .enumerate()
+            .for_each(|(ci, row)| {
                 for &i in &self.members[self.member_start[ci]..self.member_start[ci + 1]] {
                     let (cols, vals) = operator.row(i as usize);
                     for (&j, &k) in cols.iter().zip(vals) {
@@ -104,10 +109,9 @@ impl CoarseLevel {
                         }
                     }
                 }
-                row
-            })
-            .collect();
-        let mut a = DMatrix::<f64>::from_fn(nc, nc, |r, c| rows[r][c]);
+            });
+        let mut a = DMatrix::<f64>::from_fn(nc, nc, |r, c| rows[r * nc + c]);
+        self.rows = rows;
         let scale = (0..nc)
             .map(|c| a[(c, c)].abs())
             .fold(0.0, f64::max)

@@ -129,6 +129,8 @@ pub(crate) struct Workspace {
     pub laplacian: Vec<f64>,
     /// Coarse level of the pressure preconditioner.
     pub coarse: coarse::CoarseLevel,
+    /// The corrector's Krylov vectors, kept between steps.
+    pub krylov: pcisph::KrylovVectors,
     /// Predicted positions and velocities of the density relaxation.
     pub xs: Vec<f64>,
     pub ys: Vec<f64>,

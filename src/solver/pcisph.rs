@@ -32,7 +32,7 @@ use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
-use super::vectors::{axpy, masked_dot, scaled};
+use super::vectors::{axpy, copy_into, masked_dot, masked_sum, scale_into};
 use super::{Simulation, Workspace};
 use crate::scene::RelaxationMethod;
 
@@ -200,31 +200,57 @@ fn gmres(
     tolerance: Option<f64>,
 ) -> Relaxation {
     let n = ps.len();
-    let fluid: Vec<bool> = ps.kind.iter().map(|&k| k == Kind::Fluid).collect();
+    // The step's vectors come from the workspace and go back to it: the solve allocates
+    // nothing once the first steps have sized them (they were ~7 MB of fresh pages a step).
+    let mut kv = std::mem::take(&mut ws.krylov);
+    kv.fluid.clear();
+    kv.fluid.extend(ps.kind.iter().map(|&k| k == Kind::Fluid));
+    let KrylovVectors {
+        fluid,
+        rhs,
+        f_zero,
+        diagonal,
+        r,
+        z,
+        w,
+        zero_pressure,
+        basis,
+        directions,
+        hess,
+        cs,
+        sn,
+        g,
+        y,
+    } = &mut kv;
+    let fluid: &[bool] = fluid;
     let fluid_count = fluid.iter().filter(|&&f| f).count().max(1) as f64;
-    let dot = |a: &[f64], b: &[f64]| masked_dot(a, b, &fluid);
+    let dot = |a: &[f64], b: &[f64]| masked_dot(a, b, fluid);
     // Right-hand side: the density residual with no pressure at all, r(0) = ρ_target − ρ*(0).
-    let x0 = std::mem::take(&mut ws.p);
-    ws.p = vec![0.0; n];
+    zero_pressure.clear();
+    zero_pressure.resize(n, 0.0);
+    let x0 = std::mem::replace(&mut ws.p, std::mem::take(zero_pressure));
     evaluate(ws, ps, dt, rho_rest, body);
-    let mut rhs = ws.residual.clone();
+    copy_into(rhs, &ws.residual);
     if closed {
         // A closed box cannot change its volume: only the zero-mean part of the residual can
         // be removed (the operator's range), the rest is left to the density relaxation γ.
-        let mean = dot(&rhs, &vec![1.0; n]) / fluid_count;
+        let mean = masked_sum(rhs, fluid) / fluid_count;
         for i in 0..n {
             if fluid[i] {
                 rhs[i] -= mean;
             }
         }
     }
+    let rhs: &[f64] = rhs;
     // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
     set_laplacian_coefficients(ws, ps, dt);
     pressure_laplacian(ws, ps, body);
-    let f_zero = ws.laplacian.clone();
-    let diagonal = laplacian_diagonal(ws, ps);
+    copy_into(f_zero, &ws.laplacian);
+    let f_zero: &[f64] = f_zero;
+    laplacian_diagonal(ws, ps, diagonal);
+    let diagonal: &[f64] = diagonal;
     {
         let Workspace {
             coarse, operator, ..
@@ -265,40 +291,47 @@ fn gmres(
         });
     };
     let mut x = x0;
-    let mut r = vec![0.0; n];
-    apply(ws, &x, &mut r);
+    apply(ws, &x, r);
     r.par_iter_mut().enumerate().for_each(|(i, r)| {
         *r = if fluid[i] { rhs[i] - *r } else { 0.0 };
     });
     // GMRES(K) with right preconditioning: the residual norm never grows, so a hard step can
     // only converge less, never return a worse pressure than it started from.
     let norm = |v: &[f64]| dot(v, v).sqrt();
-    let beta = norm(&r);
-    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(iterations + 1);
-    let mut directions: Vec<Vec<f64>> = Vec::with_capacity(iterations);
-    let mut hess = vec![vec![0.0; iterations]; iterations + 1];
-    let (mut cs, mut sn) = (vec![0.0; iterations], vec![0.0; iterations]);
-    let mut g = vec![0.0; iterations + 1];
+    let beta = norm(r);
+    // basis[..=k] and directions[..k] are the live vectors; the rest are kept for later steps.
+    basis.resize_with(basis.len().max(iterations + 1), Vec::new);
+    directions.resize_with(directions.len().max(iterations), Vec::new);
+    hess.resize_with(hess.len().max(iterations + 1), Vec::new);
+    for row in hess.iter_mut() {
+        row.clear();
+        row.resize(iterations, 0.0);
+    }
+    for v in [&mut *cs, &mut *sn, &mut *y] {
+        v.clear();
+        v.resize(iterations, 0.0);
+    }
+    g.clear();
+    g.resize(iterations + 1, 0.0);
     g[0] = beta;
     let mut done = 0;
     let target = tolerance.map(|tol| tol * rho_rest * fluid_count.sqrt());
     if beta > 0.0 && beta.is_finite() {
-        basis.push(scaled(1.0 / beta, &r));
-        let (mut z, mut w) = (Vec::new(), Vec::new());
+        scale_into(&mut basis[0], 1.0 / beta, r);
         for k in 0..iterations {
             if target.is_some_and(|t| g[k].abs() < t) {
                 break;
             }
-            precondition(&basis[k], &mut z);
-            apply(ws, &z, &mut w);
-            directions.push(std::mem::take(&mut z));
+            precondition(&basis[k], z);
+            apply(ws, z, w);
+            std::mem::swap(&mut directions[k], z);
             // Modified Gram–Schmidt.
-            for (m, v) in basis.iter().enumerate() {
-                let h = dot(&w, v);
+            for (m, v) in basis.iter().take(k + 1).enumerate() {
+                let h = dot(w, v);
                 hess[m][k] = h;
-                axpy(&mut w, -h, v);
+                axpy(w, -h, v);
             }
-            let h_next = norm(&w);
+            let h_next = norm(w);
             hess[k + 1][k] = h_next;
             // Previous Givens rotations, then a new one that zeroes hess[k+1][k].
             for m in 0..k {
@@ -328,10 +361,9 @@ fn gmres(
             if h_next <= 1e-300 {
                 break;
             }
-            basis.push(scaled(1.0 / h_next, &w));
+            scale_into(&mut basis[k + 1], 1.0 / h_next, w);
         }
         // Back substitution for the update coefficients.
-        let mut y = vec![0.0; done];
         for m in (0..done).rev() {
             let mut acc = g[m];
             for l in m + 1..done {
@@ -348,12 +380,39 @@ fn gmres(
             remove_mean_pressure(&mut x, ps);
         }
     }
-    ws.p = x;
+    // The pressure buffer the solve worked in is kept for the next step's zero start.
+    *zero_pressure = std::mem::replace(&mut ws.p, x);
+    ws.krylov = kv;
     ws.coarse = coarse;
     Relaxation {
         iterations: done,
         ..Relaxation::default()
     }
+}
+
+/// The vectors of the GMRES corrector, kept in the workspace between steps so that a step
+/// allocates none of them.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct KrylovVectors {
+    fluid: Vec<bool>,
+    rhs: Vec<f64>,
+    /// The boundary extrapolation's part of the operator, F(0).
+    f_zero: Vec<f64>,
+    diagonal: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+    /// The pressure buffer the operator is applied in, zeroed at the solve's start.
+    zero_pressure: Vec<f64>,
+    basis: Vec<Vec<f64>>,
+    /// The preconditioned basis vectors, z_k = M⁻¹ v_k (right preconditioning).
+    directions: Vec<Vec<f64>>,
+    /// The Hessenberg matrix, its Givens rotations, the rotated residual and the update.
+    hess: Vec<Vec<f64>>,
+    cs: Vec<f64>,
+    sn: Vec<f64>,
+    g: Vec<f64>,
+    y: Vec<f64>,
 }
 
 /// k_ij = Δt² ρ_i m_j 8/(ρ_i + ρ_j)² r_ij·∇_iW_ij / (r_ij² + 0.01 h_ij²): the pair coefficients
@@ -419,17 +478,19 @@ impl SparseOperator {
         couples: impl Fn(usize, &crate::geometry::Pair) -> bool + Sync,
         coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
     ) {
-        let mut count = vec![0usize; n];
-        count.par_iter_mut().enumerate().for_each(|(i, c)| {
-            *c = pairs.of(i).iter().filter(|q| couples(i, q)).count();
-        });
+        // Row lengths into start[1..], then their running sum.
         self.start.clear();
-        self.start.push(0);
-        let mut at = 0;
-        for c in count {
-            at += c;
-            self.start.push(at);
+        self.start.resize(n + 1, 0);
+        self.start[1..]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, c)| {
+                *c = pairs.of(i).iter().filter(|q| couples(i, q)).count();
+            });
+        for i in 0..n {
+            self.start[i + 1] += self.start[i];
         }
+        let at = self.start[n];
         self.cols.resize(at, 0);
         self.vals.resize(at, 0.0);
         self.row_sum.resize(n, 0.0);
@@ -470,18 +531,17 @@ impl SparseOperator {
 
 /// Diagonal of the pressure operator: Σ_j k_ij over the neighbours whose pressure does not
 /// follow p_i (fluid and the Dirichlet outlet; walls and inlet extrapolate it).
-fn laplacian_diagonal(ws: &Workspace, ps: &Particles) -> Vec<f64> {
-    (0..ps.len())
-        .into_par_iter()
-        .map(|i| {
-            let (cols, vals) = ws.operator.row(i);
-            cols.iter()
-                .zip(vals)
-                .filter(|(&j, _)| matches!(ps.kind[j as usize], Kind::Fluid | Kind::Outlet))
-                .map(|(_, &k)| k as f64)
-                .sum()
-        })
-        .collect()
+fn laplacian_diagonal(ws: &Workspace, ps: &Particles, out: &mut Vec<f64>) {
+    out.resize(ps.len(), 0.0);
+    out.par_iter_mut().enumerate().for_each(|(i, d)| {
+        let (cols, vals) = ws.operator.row(i);
+        *d = cols
+            .iter()
+            .zip(vals)
+            .filter(|(&j, _)| matches!(ps.kind[j as usize], Kind::Fluid | Kind::Outlet))
+            .map(|(_, &k)| k as f64)
+            .sum();
+    });
 }
 
 /// v*_i = vⁿ_i + Δt (a_np + a_p) for the fluid; strips keep their prescribed velocity, walls

@@ -27,6 +27,24 @@ pub fn masked_dot(a: &[f64], b: &[f64], mask: &[bool]) -> f64 {
     partial.iter().sum()
 }
 
+/// Σ a_i over the entries where `mask` is true (bitwise `masked_dot(a, ones, mask)`).
+pub fn masked_sum(a: &[f64], mask: &[bool]) -> f64 {
+    let partial: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(mask.par_chunks(CHUNK))
+        .map(|(a, m)| {
+            let mut s = 0.0;
+            for (a, &m) in a.iter().zip(m) {
+                if m {
+                    s += a;
+                }
+            }
+            s
+        })
+        .collect();
+    partial.iter().sum()
+}
+
 /// y += α x.
 pub fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
     y.par_chunks_mut(CHUNK)
@@ -38,9 +56,16 @@ pub fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
         });
 }
 
-/// α x as a new vector.
-pub fn scaled(alpha: f64, x: &[f64]) -> Vec<f64> {
-    x.par_iter().map(|v| alpha * v).collect()
+/// out = α x, reusing out's memory.
+pub fn scale_into(out: &mut Vec<f64>, alpha: f64, x: &[f64]) {
+    out.resize(x.len(), 0.0);
+    out.par_iter_mut().zip(x).for_each(|(o, v)| *o = alpha * v);
+}
+
+/// out = x, reusing out's memory.
+pub fn copy_into(out: &mut Vec<f64>, x: &[f64]) {
+    out.clear();
+    out.extend_from_slice(x);
 }
 
 #[cfg(test)]
@@ -71,6 +96,13 @@ mod tests {
         let mut y = b.clone();
         axpy(&mut y, -0.5, &a);
         assert!((0..n).all(|i| y[i] == b[i] + -0.5 * a[i]));
-        assert!(scaled(2.0, &a).iter().zip(&a).all(|(s, a)| *s == 2.0 * a));
+        let mut s = vec![7.0; 3];
+        scale_into(&mut s, 2.0, &a);
+        assert!(s.len() == n && s.iter().zip(&a).all(|(s, a)| *s == 2.0 * a));
+        let ones = vec![1.0; n];
+        assert_eq!(
+            masked_sum(&a, &mask).to_bits(),
+            masked_dot(&a, &ones, &mask).to_bits()
+        );
     }
 }
