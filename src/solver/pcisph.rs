@@ -201,7 +201,7 @@ fn gmres(
 ) -> Relaxation {
     let n = ps.len();
     // The step's vectors come from the workspace and go back to it: the solve allocates
-    // nothing once the first steps have sized them (they were ~7 MB of fresh pages a step).
+    // nothing once the first steps have sized them (they were 6.4 MB a step in `seed`).
     let mut kv = std::mem::take(&mut ws.krylov);
     kv.fluid.clear();
     kv.fluid.extend(ps.kind.iter().map(|&k| k == Kind::Fluid));
