@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{assert_mass_books, on_threads, small_cylinder};
+use common::{assert_mass_books, in_free_stream, on_threads, small_cylinder};
 use karman::particles::Kind;
 use karman::{Scene, Simulation};
 
@@ -172,12 +172,7 @@ fn restored_state_replays_bitwise() {
 /// back on the surface by the contact rule, counted, and its lost momentum shows in the force.
 #[test]
 fn a_particle_thrown_into_the_cylinder_stops_at_its_surface() {
-    let scene = small_cylinder()
-        .with_overrides(&[
-            "initial.velocity=\"inflow\"".into(),
-            "inflow.ramp_time=0.0".into(),
-        ])
-        .unwrap();
+    let scene = in_free_stream(small_cylinder());
     let mut sim = Simulation::new(&scene).unwrap();
     for _ in 0..20 {
         sim.step().unwrap();

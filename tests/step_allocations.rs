@@ -7,6 +7,9 @@
 //! The only test in this binary: the allocator's counters are global, and another test running
 //! beside it would add its own allocations.
 
+mod common;
+
+use common::in_free_stream;
 use karman::{Scene, Simulation};
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
@@ -16,14 +19,7 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
 #[test]
 fn a_step_allocates_less_than_its_vectors() {
-    let scene = Scene::load("seed")
-        .and_then(|s| {
-            s.with_overrides(&[
-                "initial.velocity=\"inflow\"".into(),
-                "inflow.ramp_time=0.0".into(),
-            ])
-        })
-        .unwrap();
+    let scene = in_free_stream(Scene::load("seed").unwrap());
     let mut sim = Simulation::new(&scene).unwrap();
     // Warm-up: the buffers grow to their size (and the particles are sorted at step 0).
     for _ in 0..12 {

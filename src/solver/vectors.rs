@@ -10,33 +10,31 @@ const CHUNK: usize = 4096;
 
 /// Σ a_i b_i over the entries where `mask` is true.
 pub fn masked_dot(a: &[f64], b: &[f64], mask: &[bool]) -> f64 {
+    masked_chunked_sum(a, b, mask, |a, b| a * b)
+}
+
+/// Σ a_i over the entries where `mask` is true (bitwise `masked_dot(a, ones, mask)`).
+pub fn masked_sum(a: &[f64], mask: &[bool]) -> f64 {
+    masked_chunked_sum(a, a, mask, |a, _| a)
+}
+
+/// Σ term(a_i, b_i) over the masked entries: each chunk summed in order, then the chunks'
+/// partial sums in chunk order.
+fn masked_chunked_sum(
+    a: &[f64],
+    b: &[f64],
+    mask: &[bool],
+    term: impl Fn(f64, f64) -> f64 + Sync,
+) -> f64 {
     let partial: Vec<f64> = a
         .par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
         .zip(mask.par_chunks(CHUNK))
         .map(|((a, b), m)| {
             let mut s = 0.0;
-            for ((a, b), &m) in a.iter().zip(b).zip(m) {
+            for ((&a, &b), &m) in a.iter().zip(b).zip(m) {
                 if m {
-                    s += a * b;
-                }
-            }
-            s
-        })
-        .collect();
-    partial.iter().sum()
-}
-
-/// Σ a_i over the entries where `mask` is true (bitwise `masked_dot(a, ones, mask)`).
-pub fn masked_sum(a: &[f64], mask: &[bool]) -> f64 {
-    let partial: Vec<f64> = a
-        .par_chunks(CHUNK)
-        .zip(mask.par_chunks(CHUNK))
-        .map(|(a, m)| {
-            let mut s = 0.0;
-            for (a, &m) in a.iter().zip(m) {
-                if m {
-                    s += a;
+                    s += term(a, b);
                 }
             }
             s

@@ -17,6 +17,16 @@ pub fn small_cylinder() -> Scene {
         .unwrap()
 }
 
+/// The scene started in the free stream: the fluid at the inflow velocity from t = 0, no ramp.
+pub fn in_free_stream(scene: Scene) -> Scene {
+    scene
+        .with_overrides(&[
+            "initial.velocity=\"inflow\"".into(),
+            "inflow.ramp_time=0.0".into(),
+        ])
+        .unwrap()
+}
+
 /// Run `f` on a rayon pool of `threads` threads.
 pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new()
