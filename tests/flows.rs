@@ -75,6 +75,45 @@ fn poiseuille_profile_at_steady_state() {
     assert!(worst < 0.03, "profile off by {worst}");
 }
 
+/// A resting column under gravity (the Poiseuille channel with the body force turned across
+/// it, g = 1 towards y = 0): the pressure grows as ρ0 g (1 − y) within 1 % in the channel's
+/// middle. Measured 0.02 %; 4.8 % too steep before the pressure gradient's lattice correction
+/// (docs/validation.md).
+#[test]
+fn hydrostatic_pressure_of_a_resting_column() {
+    let scene = Scene::load("poiseuille")
+        .unwrap()
+        .with_overrides(&["body_force=[0.0, -1.0]".into()])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    sim.advance(2.0).unwrap();
+    let ps = sim.particles();
+    // Least-squares slope of p against y over the fluid in 0.2 < y < 0.8.
+    let (mut n, mut sy, mut sp, mut syy, mut syp) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut fastest = 0.0f64;
+    for i in 0..ps.len() {
+        if ps.kind[i] == Kind::Fluid {
+            fastest = fastest.max(ps.vx[i].hypot(ps.vy[i]));
+            if ps.y[i] > 0.2 && ps.y[i] < 0.8 {
+                let (y, p) = (ps.y[i], ps.p[i]);
+                n += 1.0;
+                sy += y;
+                sp += p;
+                syy += y * y;
+                syp += y * p;
+            }
+        }
+    }
+    let slope = (n * syp - sy * sp) / (n * syy - sy * sy);
+    let expected = -scene.fluid.density * 1.0;
+    eprintln!("dp/dy = {slope:.5} (expected {expected}), fastest particle {fastest:.2e}");
+    assert!(fastest < 0.01, "the column is not at rest: {fastest}");
+    assert!(
+        (slope / expected - 1.0).abs() < 0.01,
+        "dp/dy = {slope}, expected {expected}"
+    );
+}
+
 /// Inflow and outflow keep the mass books exactly: final = initial + in − out, and the counts
 /// of particles agree with the masses.
 #[test]

@@ -51,6 +51,9 @@ pub struct Parameters {
     /// The Morris operator's error on a perfect lattice, corrected: exact / discrete Laplacian
     /// of a quadratic field (≈ 1.05 for h = 1.3 d; see `morris1997_viscosity`).
     pub viscous_lattice_correction: f64,
+    /// The difference-form pressure gradient's error on a perfect lattice, corrected (≈ 1.048
+    /// for h = 1.3 d; see `pcisph::pressure_lattice_correction`).
+    pub pressure_lattice_correction: f64,
     /// Scene body force (gx, gy).
     pub body_force: [f64; 2],
     /// Reference velocity, length (diameter) for coefficients and St.
@@ -220,6 +223,9 @@ impl Simulation {
                 * pcisph::lattice_density_factor(scene.particles.h_factor),
             nu: scene.fluid.kinematic_viscosity(),
             viscous_lattice_correction: morris1997_viscosity::lattice_correction(
+                scene.particles.h_factor,
+            ),
+            pressure_lattice_correction: pcisph::pressure_lattice_correction(
                 scene.particles.h_factor,
             ),
             body_force: scene.body_force,

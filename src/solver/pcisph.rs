@@ -69,10 +69,33 @@ pub fn lattice_density_factor(h_factor: f64) -> f64 {
     sum
 }
 
-/// PCISPH stiffness δ for a particle of diameter d (mass ρ0 d²): p += δ (ρ* − ρ0).
+/// The pressure acceleration's error on a perfect lattice, corrected: the exact over the
+/// discrete gradient of a linear pressure field, ρ0 / (ρ_i L) with L = −Σ_j V_j x_j² (1/r) dW/dr
+/// the kernel's moment and V_j = d² ρ0 / ρ_j the volumes the solver's densities give (≈ 1.048
+/// for h = 1.3 d). Without it the fluid feels 0.954 of ∇p: the pressure of a resting column
+/// read 4.8 % too steep, and every pressure the solver reported — the force on the cylinder's
+/// pressure part with it — 4.8 % too large for the flow it drives.
+pub fn pressure_lattice_correction(h_factor: f64) -> f64 {
+    let reach = (2.0 * h_factor).ceil() as i64 + 1;
+    let mut moment = 0.0;
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let r2 = (i * i + j * j) as f64;
+            if r2 > 0.0 {
+                moment -= WendlandC2::grad_over_r(r2.sqrt(), h_factor) * (i * i) as f64;
+            }
+        }
+    }
+    // Unit spacing and mass: ρ_i = ρ_j = the lattice's kernel sum.
+    let density = lattice_density_factor(h_factor);
+    density * density / moment
+}
+
+/// PCISPH stiffness δ for a particle of diameter d (mass ρ0 d²): p += δ (ρ* − ρ0), with the
+/// pressure acceleration's lattice correction c (the density responds c times as strongly).
 #[inline(always)]
-pub fn stiffness(d: f64, dt: f64, prototype_sum: f64) -> f64 {
-    0.5 * d * d / (2.0 * dt * dt * prototype_sum)
+pub fn stiffness(d: f64, dt: f64, prototype_sum: f64, correction: f64) -> f64 {
+    0.5 * d * d / (2.0 * dt * dt * prototype_sum * correction)
 }
 
 /// What one relaxation did.
@@ -132,12 +155,13 @@ impl Simulation {
             Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
             None => (self.scene.solver.iterations, None),
         };
-        let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum);
+        let correction = self.params.pressure_lattice_correction;
+        let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum, correction);
         let report = match self.scene.solver.method {
             RelaxationMethod::Pcisph => {
                 let mut report = Relaxation::default();
                 for k in 1..=iterations {
-                    evaluate(ws, ps, dt, rho_rest, body);
+                    evaluate(ws, ps, dt, rho_rest, body, correction);
                     // p_i += δ_i (ρ*_i − ρ_target,i)
                     for i in 0..n {
                         if ps.kind[i] == Kind::Fluid {
@@ -165,10 +189,12 @@ impl Simulation {
                 let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
                 let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
                 ws.coarse.aggregate(ps, b, self.periodicity, cell);
-                gmres(ws, ps, dt, rho_rest, body, closed, iterations, tolerance)
+                gmres(
+                    ws, ps, dt, rho_rest, body, correction, closed, iterations, tolerance,
+                )
             }
         };
-        evaluate(ws, ps, dt, rho_rest, body);
+        evaluate(ws, ps, dt, rho_rest, body, correction);
         let (residual, mean, max) = density_errors(ws, ps, rho_rest);
         let report = Relaxation {
             residual,
@@ -195,6 +221,7 @@ fn gmres(
     dt: f64,
     rho_rest: f64,
     body: [f64; 2],
+    correction: f64,
     closed: bool,
     iterations: usize,
     tolerance: Option<f64>,
@@ -229,7 +256,7 @@ fn gmres(
     zero_pressure.clear();
     zero_pressure.resize(n, 0.0);
     let x0 = std::mem::replace(&mut ws.p, std::mem::take(zero_pressure));
-    evaluate(ws, ps, dt, rho_rest, body);
+    evaluate(ws, ps, dt, rho_rest, body, correction);
     copy_into(rhs, &ws.residual);
     if closed {
         // A closed box cannot change its volume: only the zero-mean part of the residual can
@@ -245,7 +272,7 @@ fn gmres(
     // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
-    set_laplacian_coefficients(ws, ps, dt);
+    set_laplacian_coefficients(ws, ps, dt, correction);
     pressure_laplacian(ws, ps, body);
     copy_into(f_zero, &ws.laplacian);
     let f_zero: &[f64] = f_zero;
@@ -420,7 +447,7 @@ pub(crate) struct KrylovVectors {
 /// Rudman 1999. Its stencil is compact, so unlike the divergence of the pressure gradient it
 /// has no checkerboard null space for a Krylov solver to fill. Computed once per step, straight
 /// into the sparse matrix the corrector applies.
-fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
+fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, correction: f64) {
     let Workspace {
         pairs,
         rho_start,
@@ -438,7 +465,8 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64) {
         let r2 = q.dx() * q.dx() + q.dy() * q.dy();
         let hij = 0.5 * (ps.h[i] + ps.h[j]);
         let rs = rho_start[i] + rho_start[j];
-        dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2 / (r2 + 0.01 * hij * hij)
+        correction * dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2
+            / (r2 + 0.01 * hij * hij)
     };
     operator.build(ps.len(), pairs, couples, coefficient);
 }
@@ -727,9 +755,16 @@ fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f
 
 /// Evaluate the step for the fluid pressures in `ws.p`: boundary pressures, pressure
 /// acceleration, predicted velocities, predicted density and its residual.
-fn evaluate(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64, body: [f64; 2]) {
+fn evaluate(
+    ws: &mut Workspace,
+    ps: &Particles,
+    dt: f64,
+    rho_rest: f64,
+    body: [f64; 2],
+    correction: f64,
+) {
     extrapolate_boundary_pressure(ws, ps, body);
-    pressure_acceleration(ws, ps);
+    pressure_acceleration(ws, ps, correction);
     predict_velocities(ws, ps, dt);
     predict_density(ws, ps, dt, rho_rest);
 }
@@ -808,8 +843,9 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64;
         });
 }
 
-/// a_p,i = − Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij (difference form).
-fn pressure_acceleration(ws: &mut Workspace, ps: &Particles) {
+/// a_p,i = − c Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij (difference form), c the lattice
+/// correction ([`pressure_lattice_correction`]).
+fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, correction: f64) {
     let Workspace {
         pairs,
         rho_start,
@@ -827,7 +863,7 @@ fn pressure_acceleration(ws: &mut Workspace, ps: &Particles) {
         let (mut ax, mut ay) = (0.0, 0.0);
         for q in pairs.of(i) {
             let j = q.j as usize;
-            let c = -ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
+            let c = -correction * ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
             ax += c * q.dx();
             ay += c * q.dy();
         }
@@ -863,5 +899,14 @@ mod tests {
             s / d.powi(6)
         );
         assert!((lattice_density_factor(1.3) - 1.0105).abs() < 1e-3);
+    }
+
+    /// The correction is the 4.8 % a resting column's pressure read too steep at h = 1.3 d, and
+    /// it shrinks as the kernel covers more particles.
+    #[test]
+    fn pressure_lattice_correction_at_the_default_kernel() {
+        let c = pressure_lattice_correction(1.3);
+        assert!((c - 1.0484).abs() < 1e-3, "{c}");
+        assert!((pressure_lattice_correction(2.0) - 1.0).abs() < c - 1.0);
     }
 }
