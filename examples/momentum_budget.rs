@@ -70,16 +70,22 @@ fn run() -> Result<(), String> {
         steps += 1;
         fx += report.force.fx;
         cd += report.force.cd;
+        // One pass: each fluid particle into the slab of its nearest section, if within 0.1.
         let ps = sim.particles();
-        for (sum, &xs) in sums.iter_mut().zip(&sections) {
-            let (mut p, mut uu, mut n) = (0.0, 0.0, 0.0);
-            for i in 0..ps.len() {
-                if ps.kind[i] == Kind::Fluid && (ps.x[i] - xs).abs() < 0.1 {
-                    p += ps.p[i];
-                    uu += ps.vx[i] * ps.vx[i];
-                    n += 1.0;
-                }
+        let mut slabs = vec![[0.0f64; 3]; sections.len()];
+        for i in 0..ps.len() {
+            let k = (ps.x[i] - sections[0]).round();
+            if ps.kind[i] != Kind::Fluid || k < 0.0 || k as usize >= sections.len() {
+                continue;
             }
+            let k = k as usize;
+            if (ps.x[i] - sections[k]).abs() < 0.1 {
+                slabs[k][0] += ps.p[i];
+                slabs[k][1] += ps.vx[i] * ps.vx[i];
+                slabs[k][2] += 1.0;
+            }
+        }
+        for (sum, [p, uu, n]) in sums.iter_mut().zip(slabs) {
             if n > 0.0 {
                 sum[0] += p / n;
                 sum[1] += uu / n;

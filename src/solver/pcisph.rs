@@ -98,6 +98,17 @@ pub fn stiffness(d: f64, dt: f64, prototype_sum: f64, correction: f64) -> f64 {
     0.5 * d * d / (2.0 * dt * dt * prototype_sum * correction)
 }
 
+/// What evaluating a pressure field in this step depends on besides the particles.
+#[derive(Debug, Clone, Copy)]
+struct StepConstants {
+    dt: f64,
+    rho_rest: f64,
+    /// The body acceleration the fluid feels (`Simulation::unbalanced_body_acceleration`).
+    body: [f64; 2],
+    /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
+    correction: f64,
+}
+
 /// What one relaxation did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Relaxation {
@@ -156,12 +167,18 @@ impl Simulation {
             None => (self.scene.solver.iterations, None),
         };
         let correction = self.params.pressure_lattice_correction;
+        let constants = StepConstants {
+            dt,
+            rho_rest,
+            body,
+            correction,
+        };
         let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum, correction);
         let report = match self.scene.solver.method {
             RelaxationMethod::Pcisph => {
                 let mut report = Relaxation::default();
                 for k in 1..=iterations {
-                    evaluate(ws, ps, dt, rho_rest, body, correction);
+                    evaluate(ws, ps, constants);
                     // p_i += δ_i (ρ*_i − ρ_target,i)
                     for i in 0..n {
                         if ps.kind[i] == Kind::Fluid {
@@ -189,12 +206,10 @@ impl Simulation {
                 let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
                 let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
                 ws.coarse.aggregate(ps, b, self.periodicity, cell);
-                gmres(
-                    ws, ps, dt, rho_rest, body, correction, closed, iterations, tolerance,
-                )
+                gmres(ws, ps, constants, closed, iterations, tolerance)
             }
         };
-        evaluate(ws, ps, dt, rho_rest, body, correction);
+        evaluate(ws, ps, constants);
         let (residual, mean, max) = density_errors(ws, ps, rho_rest);
         let report = Relaxation {
             residual,
@@ -214,18 +229,17 @@ impl Simulation {
 /// following steps — the domain-long inflow-to-outflow mode among them, whose lag otherwise
 /// rings as a pressure wave — and, unlike BiCGSTAB (tried first), its residual never grows, so
 /// a hard step cannot return a pressure worse than its warm start.
-#[allow(clippy::too_many_arguments)]
 fn gmres(
     ws: &mut Workspace,
     ps: &Particles,
-    dt: f64,
-    rho_rest: f64,
-    body: [f64; 2],
-    correction: f64,
+    constants: StepConstants,
     closed: bool,
     iterations: usize,
     tolerance: Option<f64>,
 ) -> Relaxation {
+    let StepConstants {
+        dt, rho_rest, body, ..
+    } = constants;
     let n = ps.len();
     // The step's vectors come from the workspace and go back to it: the solve allocates
     // nothing once the first steps have sized them (they were 6.4 MB a step in `seed`).
@@ -256,7 +270,7 @@ fn gmres(
     zero_pressure.clear();
     zero_pressure.resize(n, 0.0);
     let x0 = std::mem::replace(&mut ws.p, std::mem::take(zero_pressure));
-    evaluate(ws, ps, dt, rho_rest, body, correction);
+    evaluate(ws, ps, constants);
     copy_into(rhs, &ws.residual);
     if closed {
         // A closed box cannot change its volume: only the zero-mean part of the residual can
@@ -272,7 +286,7 @@ fn gmres(
     // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
-    set_laplacian_coefficients(ws, ps, dt, correction);
+    set_laplacian_coefficients(ws, ps, dt, constants.correction);
     pressure_laplacian(ws, ps, body);
     copy_into(f_zero, &ws.laplacian);
     let f_zero: &[f64] = f_zero;
@@ -755,18 +769,11 @@ fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f
 
 /// Evaluate the step for the fluid pressures in `ws.p`: boundary pressures, pressure
 /// acceleration, predicted velocities, predicted density and its residual.
-fn evaluate(
-    ws: &mut Workspace,
-    ps: &Particles,
-    dt: f64,
-    rho_rest: f64,
-    body: [f64; 2],
-    correction: f64,
-) {
-    extrapolate_boundary_pressure(ws, ps, body);
-    pressure_acceleration(ws, ps, correction);
-    predict_velocities(ws, ps, dt);
-    predict_density(ws, ps, dt, rho_rest);
+fn evaluate(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
+    extrapolate_boundary_pressure(ws, ps, c.body);
+    pressure_acceleration(ws, ps, c.correction);
+    predict_velocities(ws, ps, c.dt);
+    predict_density(ws, ps, c.dt, c.rho_rest);
 }
 
 /// Without an outlet nothing fixes the level of the pressure: a closed or periodic box cannot
