@@ -51,7 +51,7 @@ pub fn cases() -> Vec<Case> {
         Case { name: "re1", group: "stiff", run: re1,
             expectation: "stable; Δt set by the viscous limit 0.125 h²/ν; steady (Cl amplitude < 0.05 after a 0.5 D/U moving average, which the step-to-step particle noise does not survive); Cd above Tritton's unconfined 10.5 (the 10 D periodic height blocks the stream) and below 3× it" },
         Case { name: "re10", group: "stiff", run: re10,
-            expectation: "stable and steady (smoothed Cl amplitude < 0.05, as for re1); Cd above Tritton's unconfined 2.9 and below 2× it" },
+            expectation: "D/d = 10 (5 at the quick size) and the scene's Δt cap raised to 0.05, so that the viscous limit 0.125 h²/ν sets Δt, as for re1; stable and steady (smoothed Cl amplitude < 0.05); Cd above Tritton's unconfined 2.9 and below 2× it" },
         Case { name: "re1e5", group: "extreme", run: re1e5,
             expectation: "no NaN; density error below solver.density_error_limit; no voids or clumps behind the cylinder: nearest-neighbour distance ≥ 0.5 d, largest gap ≤ 1.5 d, spread (cv) ≤ 0.25" },
         Case { name: "impulsive-start", group: "extreme", run: impulsive_start,
@@ -319,13 +319,21 @@ fn fig(name: &str, v: f64) -> (String, f64) {
 
 // ---- stiff ----------------------------------------------------------------------------------
 
-fn low_re(size: Size, re: f64, published_cd: f64, max_factor: f64) -> Result<Outcome, String> {
-    let (compact, t_end) = match size {
-        Size::Quick => (true, 1.0),
-        Size::Full => (false, if re < 5.0 { 10.0 } else { 30.0 }),
+/// A steady low-Re case: `full` holds the full size's particle spacing and Δt cap (the quick
+/// size runs at D/d = 5 on the compact domain).
+fn low_re(
+    size: Size,
+    re: f64,
+    published_cd: f64,
+    max_factor: f64,
+    full: [&str; 2],
+) -> Result<Outcome, String> {
+    let (compact, t_end, [spacing, dt_max]) = match size {
+        Size::Quick => (true, 1.0, ["particles.spacing=0.2", full[1]]),
+        Size::Full => (false, if re < 5.0 { 10.0 } else { 30.0 }, full),
     };
     let re_set = format!("fluid.re={re:?}");
-    let sc = scene(compact, &[&re_set, "particles.spacing=0.2"])?;
+    let sc = scene(compact, &[&re_set, spacing, dt_max])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -360,21 +368,39 @@ fn low_re(size: Size, re: f64, published_cd: f64, max_factor: f64) -> Result<Out
         note: format!(
             "Δt = {} ({}), Cd = {cd:.3} over t ≥ {from}",
             short(dt),
-            if viscous_sets_dt {
+            if (dt - viscous).abs() <= 1e-9 * viscous {
                 "viscous limit"
-            } else {
+            } else if (dt - sc.time.dt_max).abs() <= 1e-9 * dt {
                 "scene's dt_max"
+            } else {
+                "CFL limit"
             }
         ),
     })
 }
 
+/// D/d = 5: the viscous limit (0.0085) is below the scene's Δt cap of 0.01.
 fn re1(size: Size) -> Result<Outcome, String> {
-    low_re(size, 1.0, 10.5, 3.0)
+    low_re(
+        size,
+        1.0,
+        10.5,
+        3.0,
+        ["particles.spacing=0.2", "time.dt_max=0.01"],
+    )
 }
 
+/// D/d = 10 with the cap raised: the viscous limit (0.021) sets Δt. At D/d = 5 it would not
+/// (0.085 against the cap), and the particles' noise at 0.5–2 U/D, which a 0.5 D/U average
+/// only halves, read as a smoothed Cl amplitude of 0.096 (docs/stability.md).
 fn re10(size: Size) -> Result<Outcome, String> {
-    low_re(size, 10.0, 2.9, 2.0)
+    low_re(
+        size,
+        10.0,
+        2.9,
+        2.0,
+        ["particles.spacing=0.1", "time.dt_max=0.05"],
+    )
 }
 
 // ---- extreme --------------------------------------------------------------------------------
