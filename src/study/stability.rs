@@ -346,13 +346,15 @@ fn low_re(
     // Steady: no shedding. The raw Cl carries the particles' step-to-step noise (reported);
     // a shedding period at Re ≤ 10 would be ≳ 5 D/U, far longer than the 0.5 window.
     let cl_smooth = rec.smoothed_amplitude(&rec.cl, 0.5 * t_end, (0.25 * t_end).min(0.5));
-    let viscous_sets_dt = viscous < sc.time.dt_max;
+    // The viscous limit must set Δt wherever it lies below the scene's cap.
+    let viscous_below_cap = viscous < sc.time.dt_max;
+    let dt_is_viscous = (dt - viscous).abs() <= 1e-9 * viscous;
     let steady = cl_smooth < 0.05;
     let plausible = match size {
         Size::Quick => cd.is_finite() && cd > 0.0,
         Size::Full => cd > published_cd && cd < max_factor * published_cd,
     };
-    let dt_ok = !viscous_sets_dt || (dt - viscous).abs() <= 1e-9 * viscous;
+    let dt_ok = !viscous_below_cap || dt_is_viscous;
     Ok(Outcome {
         passed: steady && plausible && dt_ok,
         figures: vec![
@@ -368,7 +370,7 @@ fn low_re(
         note: format!(
             "Δt = {} ({}), Cd = {cd:.3} over t ≥ {from}",
             short(dt),
-            if (dt - viscous).abs() <= 1e-9 * viscous {
+            if dt_is_viscous {
                 "viscous limit"
             } else if (dt - sc.time.dt_max).abs() <= 1e-9 * dt {
                 "scene's dt_max"
