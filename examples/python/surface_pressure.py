@@ -1,0 +1,113 @@
+"""Mean pressure coefficient around the cylinder from a run's VTK frames (docs/validation.md).
+
+    python examples/python/surface_pressure.py RUN_DIR [--from T0] [--to T1] [--bins 9] [--out CSV]
+
+Reads `RUN_DIR/scene.toml` and the frames of `RUN_DIR/vtk/particles.pvd` with t in [T0, T1]
+(default: the scene's analysis window to the last frame) and prints, per angle bin measured
+from the front stagnation point (0°) to the base (180°), both sides of the wake together:
+
+    Cp = (p_ring − p_ref) / (½ ρ U²)
+
+* p_ring: the pressure of the cylinder's outermost ring of wall particles (radius R − d/2), the
+  Adami extrapolation of the fluid's — the pressure the force integral uses.
+* p_ref: the mean fluid pressure in a slab one diameter inside the inflow (x = x_min + D,
+  |y − y_c| > 2 D, away from the body), frame by frame: the outflow holds p = 0, so the level
+  upstream moves with the domain's inflow-to-outflow pressure drop.
+
+Writes a CSV (`theta_deg,cp,samples`) when --out is given. Needs numpy and meshio
+(`cargo xtask test` installs them into target/venv). Exits with status 2 and a message on bad
+input (no run folder, no cylinder, no frame in the window).
+"""
+
+import argparse
+import csv
+import math
+import sys
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+WALL = 1  # `kind` of a wall particle in the VTK frames
+
+
+def fail(message):
+    print(f"surface_pressure: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def frames_in(run, t0, t1):
+    pvd = run / "vtk" / "particles.pvd"
+    if not pvd.is_file():
+        fail(f"no VTK series at {pvd}")
+    sets = ET.parse(pvd).getroot().iter("DataSet")
+    frames = [(float(e.get("timestep")), run / "vtk" / e.get("file")) for e in sets]
+    return [(t, f) for t, f in frames if t0 <= t <= t1]
+
+
+def ring_cp(run, t0, t1, bins):
+    scene_file = run / "scene.toml"
+    if not scene_file.is_file():
+        fail(f"no scene.toml in {run} (is it a `karman run` output folder?)")
+    scene = tomllib.loads(scene_file.read_text())
+    if "cylinder" not in scene:
+        fail(f"the scene in {run} has no cylinder")
+    (cx, cy), diameter = scene["cylinder"]["center"], scene["cylinder"]["diameter"]
+    spacing = scene["particles"]["spacing"]
+    rho, u_ref = scene["fluid"].get("density", 1.0), scene["fluid"].get("reference_velocity", 1.0)
+    x_ref = scene["domain"]["x_min"] + diameter
+    ring = 0.5 * diameter - 0.5 * spacing
+    if t0 is None:
+        t0 = scene.get("analysis", {}).get("start", 0.0)
+    frames = frames_in(run, t0, math.inf if t1 is None else t1)
+    if not frames:
+        fail(f"no VTK frame in {run} with t in [{t0}, {t1 if t1 is not None else 'end'}]")
+    edges = np.linspace(0.0, 180.0, bins + 1)
+    total, count = np.zeros(bins), np.zeros(bins, dtype=int)
+    for _, path in frames:
+        m = meshio.read(path)
+        x, y = m.points[:, 0] - cx, m.points[:, 1] - cy
+        p, kind = np.ravel(m.point_data["pressure"]), np.ravel(m.point_data["kind"])
+        r = np.hypot(x, y)
+        on_ring = (kind == WALL) & (np.abs(r - ring) < 0.25 * spacing)
+        slab = (kind == 0) & (np.abs(m.points[:, 0] - x_ref) < spacing) & (np.abs(y) > 2 * diameter)
+        if not on_ring.any() or not slab.any():
+            fail(f"{path.name}: no wall ring at r = {ring:g} or no fluid at x = {x_ref:g}")
+        cp = (p[on_ring] - p[slab].mean()) / (0.5 * rho * u_ref**2)
+        theta = np.degrees(np.arccos(np.clip(-x[on_ring] / r[on_ring], -1.0, 1.0)))
+        k = np.minimum(np.searchsorted(edges, theta, side="right") - 1, bins - 1)
+        np.add.at(total, k, cp)
+        np.add.at(count, k, 1)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    cp = total / np.maximum(count, 1)
+    return frames, centres, cp, count
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path, help="output folder of `karman run`")
+    ap.add_argument("--from", dest="t0", type=float, help="first frame time (default: analysis.start)")
+    ap.add_argument("--to", dest="t1", type=float, help="last frame time (default: the last frame)")
+    ap.add_argument("--bins", type=int, default=9, help="angle bins from 0° to 180° (default 9)")
+    ap.add_argument("--out", type=Path, help="CSV to write")
+    a = ap.parse_args()
+    if a.bins < 1:
+        fail(f"--bins must be at least 1, got {a.bins}")
+    if not a.run.is_dir():
+        fail(f"no run folder at {a.run}")
+    frames, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+    print(f"{a.run}: {len(frames)} frames, t = {frames[0][0]:g} to {frames[-1][0]:g}")
+    print("theta (deg) " + " ".join(f"{t:6.0f}" for t in theta))
+    print("Cp          " + " ".join("     -" if n == 0 else f"{c:6.2f}" for c, n in zip(cp, count)))
+    if a.out:
+        with open(a.out, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["theta_deg", "cp", "samples"])
+            # A bin no ring particle falls in (coarse rings, many bins) has no value, not NaN.
+            w.writerows((f"{t:g}", "" if n == 0 else f"{c:.6g}", n) for t, c, n in zip(theta, cp, count))
+
+
+if __name__ == "__main__":
+    main()
