@@ -6,7 +6,8 @@ Reads `RUN_DIR/scene.toml` and the frames of `RUN_DIR/vtk/particles.pvd` with t 
 (default: the scene's analysis window to the last frame) and prints, per angle bin measured
 from the front stagnation point (0°) to the base (180°), both sides of the wake together:
 
-    Cp = (p_ring − p_ref) / (½ ρ U²)
+    Cp = (p_ring − p_ref) / (½ ρ U²), ρ and U the scene's fluid.density and
+    fluid.reference_velocity (as for Cd)
 
 * p_ring: the pressure of the cylinder's outermost ring of wall particles (radius R − d/2), the
   Adami extrapolation of the fluid's — the pressure the force integral uses.
