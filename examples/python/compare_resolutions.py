@@ -24,7 +24,6 @@ import json
 import math
 import sys
 import tomllib
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import matplotlib
@@ -33,14 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import meshio  # noqa: E402
 import numpy as np  # noqa: E402
-
-
-def frames(run: Path):
-    """(time, path) of every VTK frame, in time order."""
-    pvd = run / "vtk" / "particles.pvd"
-    root = ET.parse(pvd).getroot()
-    out = [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in root.iter("DataSet")]
-    return sorted(out)
+from karman_output import frames  # noqa: E402
 
 
 def fluid(path: Path):

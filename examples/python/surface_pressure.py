@@ -25,11 +25,11 @@ import csv
 import math
 import sys
 import tomllib
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import meshio
 import numpy as np
+from karman_output import frames
 
 WALL = 1  # `kind` of a wall particle in the VTK frames
 
@@ -43,9 +43,7 @@ def frames_in(run, t0, t1):
     pvd = run / "vtk" / "particles.pvd"
     if not pvd.is_file():
         fail(f"no VTK series at {pvd}")
-    sets = ET.parse(pvd).getroot().iter("DataSet")
-    frames = [(float(e.get("timestep")), run / "vtk" / e.get("file")) for e in sets]
-    return [(t, f) for t, f in frames if t0 <= t <= t1]
+    return [(t, f) for t, f in frames(run) if t0 <= t <= t1]
 
 
 def ring_cp(run, t0, t1, bins):
