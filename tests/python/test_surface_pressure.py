@@ -6,26 +6,18 @@ $KARMAN_BIN, else target/release/karman. One run of the small scene started in t
 """
 
 import csv
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from karman_bin import karman_or_skip
 
 ROOT = Path(__file__).resolve().parents[2]
-KARMAN = os.environ.get("KARMAN_BIN") or str(ROOT / "target" / "release" / "karman")
-KARMAN = os.path.abspath(shutil.which(KARMAN) or KARMAN)
+KARMAN = karman_or_skip()
 SCRIPT = ROOT / "examples" / "python" / "surface_pressure.py"
 SMALL = str(ROOT / "fmu" / "resources" / "small.toml")
 TIMEOUT = 300
-
-if not (os.path.isfile(KARMAN) and os.access(KARMAN, os.X_OK)):
-    if os.environ.get("KARMAN_BIN"):
-        raise RuntimeError(f"KARMAN_BIN={KARMAN} is not an executable")
-    pytest.skip(f"no karman binary at {KARMAN} (cargo build --release, or set KARMAN_BIN)",
-                allow_module_level=True)
 
 
 def script(*args):

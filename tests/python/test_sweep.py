@@ -12,18 +12,17 @@ import csv
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from karman_bin import karman_or_skip
 
 import distributed  # noqa: F401  (the driver needs `pip install "dask[distributed]"`)
 
 ROOT = Path(__file__).resolve().parents[2]
-KARMAN = os.environ.get("KARMAN_BIN") or str(ROOT / "target" / "release" / "karman")
-KARMAN = os.path.abspath(shutil.which(KARMAN) or KARMAN)
+KARMAN = karman_or_skip()
 SWEEP = ROOT / "examples" / "python" / "sweep.py"
 SMALL = str(ROOT / "fmu" / "resources" / "small.toml")
 
@@ -35,12 +34,6 @@ PHYSICS = [
     "max_density_error", "mean_density_error", "mass_initial", "mass_in", "mass_out", "mass_final",
 ]
 TIMEOUT = 300  # seconds, for any one subprocess: a hang fails instead of blocking the suite
-
-if not (os.path.isfile(KARMAN) and os.access(KARMAN, os.X_OK)):
-    if os.environ.get("KARMAN_BIN"):  # asked for explicitly (cargo xtask test): fail, don't skip
-        raise RuntimeError(f"KARMAN_BIN={KARMAN} is not an executable")
-    pytest.skip(f"no karman binary at {KARMAN} (cargo build --release, or set KARMAN_BIN)",
-                allow_module_level=True)
 
 
 def sweep(*args):
