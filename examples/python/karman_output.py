@@ -4,9 +4,14 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 
+def series(run: Path) -> Path:
+    """The VTK series file of a run folder."""
+    return run / "vtk" / "particles.pvd"
+
+
 def frames(run: Path):
-    """(time, path) of every VTK frame of `run/vtk/particles.pvd`, in time order."""
-    pvd = run / "vtk" / "particles.pvd"
+    """(time, path) of every VTK frame of the run's series, in time order."""
+    pvd = series(run)
     root = ET.parse(pvd).getroot()
     out = [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in root.iter("DataSet")]
     return sorted(out)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import meshio
 import numpy as np
-from karman_output import frames
+from karman_output import frames, series
 
 WALL = 1  # `kind` of a wall particle in the VTK frames
 
@@ -40,7 +40,7 @@ def fail(message):
 
 
 def frames_in(run, t0, t1):
-    pvd = run / "vtk" / "particles.pvd"
+    pvd = series(run)
     if not pvd.is_file():
         fail(f"no VTK series at {pvd}")
     return [(t, f) for t, f in frames(run) if t0 <= t <= t1]
@@ -60,12 +60,12 @@ def ring_cp(run, t0, t1, bins):
     ring = 0.5 * diameter - 0.5 * spacing
     if t0 is None:
         t0 = scene.get("analysis", {}).get("start", 0.0)
-    frames = frames_in(run, t0, math.inf if t1 is None else t1)
-    if not frames:
+    window = frames_in(run, t0, math.inf if t1 is None else t1)
+    if not window:
         fail(f"no VTK frame in {run} with t in [{t0}, {t1 if t1 is not None else 'end'}]")
     edges = np.linspace(0.0, 180.0, bins + 1)
     total, count = np.zeros(bins), np.zeros(bins, dtype=int)
-    for _, path in frames:
+    for _, path in window:
         m = meshio.read(path)
         x, y = m.points[:, 0] - cx, m.points[:, 1] - cy
         p, kind = np.ravel(m.point_data["pressure"]), np.ravel(m.point_data["kind"])
@@ -81,7 +81,7 @@ def ring_cp(run, t0, t1, bins):
         np.add.at(count, k, 1)
     centres = 0.5 * (edges[:-1] + edges[1:])
     cp = total / np.maximum(count, 1)
-    return frames, centres, cp, count
+    return window, centres, cp, count
 
 
 def main():
@@ -96,8 +96,8 @@ def main():
         fail(f"--bins must be at least 1, got {a.bins}")
     if not a.run.is_dir():
         fail(f"no run folder at {a.run}")
-    frames, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
-    print(f"{a.run}: {len(frames)} frames, t = {frames[0][0]:g} to {frames[-1][0]:g}")
+    window, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+    print(f"{a.run}: {len(window)} frames, t = {window[0][0]:g} to {window[-1][0]:g}")
     print("theta (deg) " + " ".join(f"{t:6.0f}" for t in theta))
     print("Cp          " + " ".join("     -" if n == 0 else f"{c:6.2f}" for c, n in zip(cp, count)))
     if a.out:
