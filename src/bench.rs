@@ -21,6 +21,9 @@ pub struct BenchRow {
     pub particle_steps_per_second: f64,
     pub interactions_per_second: f64,
     pub seconds_per_step: f64,
+    /// Interacting pairs (the pair table's entries, self pairs included) per step: what the
+    /// step's loops run over, so the cost follows it more closely than the particle count.
+    pub pairs_per_step: f64,
     /// Share of the timed steps' wall time spent in the buffers (rigid pairs, split, merge).
     pub split_merge_share: f64,
 }
@@ -38,10 +41,11 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
         }
         let start = Instant::now();
         let split_merge_before = sim.stage_times().split_merge;
-        let mut pairs = 0usize;
+        let (mut pairs, mut interacting) = (0usize, 0usize);
         for _ in 0..steps {
             sim.step()?;
             pairs += sim.neighbour_pairs();
+            interacting += sim.interacting_pairs();
         }
         let wall = start.elapsed().as_secs_f64();
         let split_merge = (sim.stage_times().split_merge - split_merge_before).as_secs_f64();
@@ -56,6 +60,7 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
             particle_steps_per_second: (n * steps) as f64 / wall,
             interactions_per_second: pairs as f64 / wall,
             seconds_per_step: wall / steps as f64,
+            pairs_per_step: interacting as f64 / steps as f64,
             split_merge_share: split_merge / wall,
         })
     })

@@ -385,9 +385,10 @@ fn bench(steps: usize) -> Result<(), String> {
         "\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream, best of 3 alternated rounds:"
     );
     println!(
-        "{:>12} {:>9} {:>6} {:>9} {:>10} {:>16} {:>12} {:>20}",
+        "{:>12} {:>9} {:>15} {:>6} {:>9} {:>10} {:>16} {:>12} {:>20}",
         "scene",
         "particles",
+        "pairs/particle",
         "steps",
         "wall_s",
         "s/step",
@@ -426,9 +427,10 @@ fn bench(steps: usize) -> Result<(), String> {
     for (scene, r) in scenes.iter().zip(best.into_iter().flatten()) {
         let projected = r.seconds_per_step * scene.time.t_end / scene.time.dt_max;
         println!(
-            "{:>12} {:>9} {:>6} {:>9.2} {:>10.4} {:>16.3e} {:>11.1}% {:>20.0}",
+            "{:>12} {:>9} {:>15.2} {:>6} {:>9.2} {:>10.4} {:>16.3e} {:>11.1}% {:>20.0}",
             r.scene,
             r.particles,
+            r.pairs_per_step / r.particles as f64,
             r.steps,
             r.wall_seconds,
             r.seconds_per_step,
@@ -440,8 +442,9 @@ fn bench(steps: usize) -> Result<(), String> {
     }
     if let [multi, single] = &pair[..] {
         println!(
-            "seed / seed-single: particles {:.3}, wall time {:.3}",
+            "seed / seed-single: particles {:.3}, pairs {:.3}, wall time {:.3}",
             multi.particles as f64 / single.particles as f64,
+            multi.pairs_per_step / single.pairs_per_step,
             multi.seconds_per_step / single.seconds_per_step
         );
     }

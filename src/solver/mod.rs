@@ -911,9 +911,16 @@ impl Simulation {
     pub fn fluid_mass(&self) -> f64 {
         self.particles.mass_of(Kind::Fluid)
     }
-    /// Neighbour pairs of the last step (self pairs included).
+    /// Neighbour pairs of the last step (self pairs included): within the pair's support plus
+    /// the lists' skin.
     pub fn neighbour_pairs(&self) -> usize {
         self.workspace.neighbours.pair_count()
+    }
+
+    /// Interacting pairs of the last step (self pairs included): the pair table, within the
+    /// pair's support h_i + h_j, that the step's loops run over.
+    pub fn interacting_pairs(&self) -> usize {
+        self.workspace.pairs.len()
     }
 
     /// Vorticity, velocity and pressure at a point by Shepard interpolation over the fluid (the
