@@ -51,6 +51,18 @@ pub fn apply_override(root: &mut toml::Value, text: &str) -> Result<(), SceneErr
                     table.insert(part.to_string(), value);
                     return Ok(());
                 }
+                let indexed = parts
+                    .peek()
+                    .is_some_and(|next| next.parse::<usize>().is_ok());
+                if indexed && !table.contains_key(part) {
+                    return Err(SceneError::new(
+                        path,
+                        format!(
+                            "the scene has no `{part}` array to index: set the whole array, \
+                             e.g. --set '{part}=[{{...}}]'"
+                        ),
+                    ));
+                }
                 table
                     .entry(part.to_string())
                     .or_insert_with(|| toml::Value::Table(toml::map::Map::new()))
@@ -109,5 +121,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(word.contains("indexes an array"), "{word}");
+        let none = apply_override(&mut v, "p.0.x=1").unwrap_err().to_string();
+        assert!(none.contains("no `p` array to index"), "{none}");
     }
 }
