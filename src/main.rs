@@ -91,7 +91,8 @@ struct RunArgs {
     /// End time (overrides the scene's time.t_end).
     #[arg(long)]
     t_end: Option<f64>,
-    /// Override a scene value, e.g. --set fluid.re=200 (repeatable).
+    /// Override a scene value, e.g. --set fluid.re=200; a number indexes an array, e.g.
+    /// --set buffers.0.width=0.5 (repeatable).
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
