@@ -128,7 +128,8 @@ KarmanStatus karman_create(const char *scene,
 
 /**
  * Like `karman_create`, then apply `n_overrides` scene overrides `"key.path=value"` (TOML
- * values, as the command line's `--set`, e.g. "fluid.re=100" or "probes=[{x=3.0, y=0.0}]").
+ * values, as the command line's `--set`, e.g. "fluid.re=100" or "probes=[{x=3.0, y=0.0}]";
+ * a number on the path indexes an array from 0, e.g. "buffers.0.width=0.5").
  *
  * # Safety
  * `scene` is NULL or a NUL-terminated string; `overrides` points to `n_overrides`
