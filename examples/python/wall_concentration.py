@@ -3,8 +3,9 @@
     python examples/python/wall_concentration.py out/box --from 10 --to 20
 
 Lind et al.'s shifting moves each fluid particle by δr = −D ∇C with C_i = Σ_j V_j W_ij, over
-fluid and wall particles alike (V_j = m_j / ρ_j for fluid, m_j / ρ0 for the wall, as the solver
-takes them). For the fluid particles in bands one spacing wide around the body, averaged over
+fluid and wall particles alike (V_j = m_j / ρ_j for fluid, m_j / ρ_rest for the wall, as the
+solver takes them; ρ_rest = ρ0 Σ W d² on a square lattice, the fluid's summation density at
+rest). For the fluid particles in bands one spacing wide around the body, averaged over
 the frames in [--from, --to], this prints:
 
 * how many particles a band holds and their mean distance s from the surface;
@@ -35,6 +36,13 @@ def wendland(r, h):
     alpha = 7.0 / (4.0 * math.pi * h * h)
     t = np.clip(1.0 - 0.5 * q, 0.0, None)
     return alpha * t**4 * (2.0 * q + 1.0), -5.0 * alpha * t**3 / (h * h)
+
+
+def lattice_density_factor(h_factor):
+    """Σ_j W_ij d² over a square lattice of spacing d with h = h_factor d (self included)."""
+    reach = math.ceil(2.0 * h_factor) + 1
+    i, j = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1))
+    return wendland(np.hypot(i, j).astype(float), h_factor)[0].sum()
 
 
 def solid_share(s, radius, depth, h, n_r=200, n_t=2000):
@@ -76,7 +84,7 @@ def main(argv=None):
         return 2
     d = scene["particles"]["spacing"]
     h_factor = scene["particles"]["h_factor"]
-    rho0 = scene["fluid"].get("density", 1.0)
+    rho_rest = scene["fluid"].get("density", 1.0) * lattice_density_factor(h_factor)
     (cx, cy), radius = cyl["center"], 0.5 * cyl["diameter"]
     layers = cyl.get("wall_layers", 3)
     nb = args.bands
@@ -91,7 +99,7 @@ def main(argv=None):
         rho, mass = data["density"].ravel(), data["mass"].ravel()
         h = h_factor * data["diameter"].ravel()
         vel = data["velocity"]
-        volume = np.where(kind == 1, mass / rho0, mass / rho)
+        volume = np.where(kind == 1, mass / rho_rest, mass / rho)
         r = np.hypot(x, y)
         reach = 2.0 * h.max()
         near = np.where((kind == 0) & (r < radius + nb * d))[0]
