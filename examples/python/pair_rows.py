@@ -13,12 +13,11 @@ Needs numpy and meshio (`cargo xtask test` installs them into target/venv).
 
 import argparse
 import sys
-import tomllib
 from pathlib import Path
 
 import meshio
 import numpy as np
-from karman_output import frames
+from karman_output import RunFolderError, frames_between, read_scene
 
 
 def row_lengths(x, y, h, period_y):
@@ -56,16 +55,11 @@ def main(argv=None):
     ap.add_argument("run", type=Path, help="a `karman run` output folder")
     ap.add_argument("--time", type=float, default=None, help="the frame nearest this time (default: the last)")
     args = ap.parse_args(argv)
-    if not (args.run / "scene.toml").is_file():
-        print(f"pair_rows: no run folder at {args.run} (no scene.toml)", file=sys.stderr)
-        return 2
-    scene = tomllib.loads((args.run / "scene.toml").read_text())
     try:
-        series = frames(args.run)
-    except (FileNotFoundError, OSError):
-        series = []
-    if not series:
-        print(f"pair_rows: no VTK frame in {args.run} (set output.vtk_interval)", file=sys.stderr)
+        scene = read_scene(args.run)
+        series = frames_between(args.run)
+    except RunFolderError as e:
+        print(f"pair_rows: {e}", file=sys.stderr)
         return 2
     t, path = series[-1] if args.time is None else min(series, key=lambda f: abs(f[0] - args.time))
     dom = scene["domain"]

@@ -24,12 +24,11 @@ import argparse
 import csv
 import math
 import sys
-import tomllib
 from pathlib import Path
 
 import meshio
 import numpy as np
-from karman_output import frames, series
+from karman_output import RunFolderError, frames_between, read_scene
 
 WALL = 1  # `kind` of a wall particle in the VTK frames
 
@@ -39,18 +38,8 @@ def fail(message):
     sys.exit(2)
 
 
-def frames_in(run, t0, t1):
-    pvd = series(run)
-    if not pvd.is_file():
-        fail(f"no VTK series at {pvd}")
-    return [(t, f) for t, f in frames(run) if t0 <= t <= t1]
-
-
 def ring_cp(run, t0, t1, bins):
-    scene_file = run / "scene.toml"
-    if not scene_file.is_file():
-        fail(f"no scene.toml in {run} (is it a `karman run` output folder?)")
-    scene = tomllib.loads(scene_file.read_text())
+    scene = read_scene(run)
     if "cylinder" not in scene:
         fail(f"the scene in {run} has no cylinder")
     (cx, cy), diameter = scene["cylinder"]["center"], scene["cylinder"]["diameter"]
@@ -60,9 +49,7 @@ def ring_cp(run, t0, t1, bins):
     ring = 0.5 * diameter - 0.5 * spacing
     if t0 is None:
         t0 = scene.get("analysis", {}).get("start", 0.0)
-    window = frames_in(run, t0, math.inf if t1 is None else t1)
-    if not window:
-        fail(f"no VTK frame in {run} with t in [{t0}, {t1 if t1 is not None else 'end'}]")
+    window = frames_between(run, t0, math.inf if t1 is None else t1)
     edges = np.linspace(0.0, 180.0, bins + 1)
     total, count = np.zeros(bins), np.zeros(bins, dtype=int)
     for _, path in window:
@@ -94,9 +81,10 @@ def main():
     a = ap.parse_args()
     if a.bins < 1:
         fail(f"--bins must be at least 1, got {a.bins}")
-    if not a.run.is_dir():
-        fail(f"no run folder at {a.run}")
-    window, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+    try:
+        window, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+    except RunFolderError as e:
+        fail(str(e))
     print(f"{a.run}: {len(window)} frames, t = {window[0][0]:g} to {window[-1][0]:g}")
     print("theta (deg) " + " ".join(f"{t:6.0f}" for t in theta))
     print("Cp          " + " ".join("     -" if n == 0 else f"{c:6.2f}" for c, n in zip(cp, count)))

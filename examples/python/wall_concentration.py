@@ -22,12 +22,11 @@ Needs numpy and meshio (`cargo xtask test` installs them into target/venv).
 import argparse
 import math
 import sys
-import tomllib
 from pathlib import Path
 
 import meshio
 import numpy as np
-from karman_output import frames
+from karman_output import RunFolderError, frames_between, read_scene
 
 
 def wendland(r, h):
@@ -64,23 +63,18 @@ def main(argv=None):
     ap.add_argument("--to", dest="t1", type=float, default=math.inf, help="last frame time")
     ap.add_argument("--bands", type=int, default=4, help="bands one spacing wide (default 4)")
     args = ap.parse_args(argv)
-    if not (args.run / "scene.toml").is_file():
-        print(f"wall_concentration: no run folder at {args.run} (no scene.toml)", file=sys.stderr)
-        return 2
     if args.bands < 1:
         print("wall_concentration: --bands must be at least 1", file=sys.stderr)
         return 2
-    scene = tomllib.loads((args.run / "scene.toml").read_text())
+    try:
+        scene = read_scene(args.run)
+        series = frames_between(args.run, args.t0, args.t1)
+    except RunFolderError as e:
+        print(f"wall_concentration: {e}", file=sys.stderr)
+        return 2
     cyl = scene.get("cylinder")
     if cyl is None:
         print("wall_concentration: the scene has no cylinder", file=sys.stderr)
-        return 2
-    try:
-        series = [f for f in frames(args.run) if args.t0 <= f[0] <= args.t1]
-    except (FileNotFoundError, OSError):
-        series = []
-    if not series:
-        print(f"wall_concentration: no VTK frame in [{args.t0}, {args.t1}] in {args.run}", file=sys.stderr)
         return 2
     d = scene["particles"]["spacing"]
     h_factor = scene["particles"]["h_factor"]

@@ -5,32 +5,22 @@ else target/release/karman. Two steps of `seed` with a frame after each (about 1
 """
 
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-from karman_bin import karman_or_skip
+from karman_bin import ROOT, karman_or_skip, karman_run, run_script
 
-ROOT = Path(__file__).resolve().parents[2]
 KARMAN = karman_or_skip()
 SCRIPT = ROOT / "examples" / "python" / "pair_rows.py"
-TIMEOUT = 300
 
 
 def script(*args):
-    proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True,
-                          text=True, timeout=TIMEOUT)
-    return proc.returncode, proc.stdout + proc.stderr
+    return run_script(SCRIPT, *args)
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rows") / "seed"
-    subprocess.run([KARMAN, "run", "seed", "--quiet", "--threads", "1", "--t-end", "0.02",
-                    "--out", str(out), "--set", "output.vtk_interval=0.01"],
-                   check=True, timeout=TIMEOUT)
-    return out
+    return karman_run(KARMAN, "seed", tmp_path_factory.mktemp("rows") / "seed", 0.02,
+                      "output.vtk_interval=0.01")
 
 
 def test_pair_members_have_the_longest_rows(run):

@@ -6,36 +6,23 @@ units with a frame every 0.1 (about 3 s).
 """
 
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-from karman_bin import karman_or_skip
+from karman_bin import ROOT, karman_or_skip, run_script, started_small_run
 
-ROOT = Path(__file__).resolve().parents[2]
 KARMAN = karman_or_skip()
 SCRIPT = ROOT / "examples" / "python" / "wall_concentration.py"
-SMALL = str(ROOT / "fmu" / "resources" / "small.toml")
-TIMEOUT = 300
 ROW = re.compile(r"^(\d)-\d d\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+(-?[\d.]+)\s+(-?[\d.]+)\s+(-?[\d.]+)",
                  re.M)
 
 
 def script(*args):
-    proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True,
-                          text=True, timeout=TIMEOUT)
-    return proc.returncode, proc.stdout + proc.stderr
+    return run_script(SCRIPT, *args)
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("concentration") / "run"
-    subprocess.run([KARMAN, "run", SMALL, "--quiet", "--threads", "1", "--t-end", "0.3",
-                    "--out", str(out), "--set", 'initial.velocity="inflow"',
-                    "--set", "inflow.ramp_time=0.0", "--set", "output.vtk_interval=0.1"],
-                   check=True, timeout=TIMEOUT)
-    return out
+    return started_small_run(KARMAN, tmp_path_factory.mktemp("concentration") / "run")
 
 
 def test_concentration_is_one_and_the_wall_rings_stand_for_the_solid(run):
