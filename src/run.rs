@@ -1,11 +1,12 @@
 //! A whole run of a scene with its outputs: `forces.csv`, `probes.csv`, `vtk/particles.pvd`,
-//! vorticity pictures and `summary.json`. Used by the CLI; the library user can drive a
+//! vorticity pictures, `mean_fields.csv` (when `output.mean_fields` is set) and `summary.json`. Used by the CLI; the library user can drive a
 //! [`Simulation`] directly instead.
 //!
 //! Outputs are flushed as they are written: a run that fails (unstable step, I/O error) or is
 //! interrupted leaves valid CSV and VTK files up to that point, and a failed run still writes
 //! its `summary.json` with `status = "failed"` and the cause.
 
+use crate::diagnostics::mean_fields::{MeanFields, MeanSurfacePressure};
 use crate::diagnostics::spectrum::{dominant_frequency, high_frequency_ratio};
 use crate::diagnostics::window;
 use crate::output::csv::CsvWriter;
@@ -157,6 +158,42 @@ pub fn run_scene(
         .filter(|&t| t < t_end)
         .collect();
     snapshots.sort_by(f64::total_cmp);
+    // Fields averaged over every step of the analysis window (as the summary's figures are).
+    let analysis_start = scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end);
+    let mut mean_fields = (scene.output.mean_fields > 0.0 && writers.is_some()).then(|| {
+        let d = &scene.domain;
+        MeanFields::new(
+            [d.x_min, d.x_max, d.y_min, d.y_max],
+            scene.output.mean_fields,
+        )
+    });
+    let mut mean_surface = match (&mean_fields, &scene.cylinder) {
+        (Some(_), Some(c)) => Some(MeanSurfacePressure::new(
+            c,
+            scene.particles.spacing,
+            scene.domain.x_min,
+        )),
+        _ => None,
+    };
+    let write_mean_fields = |mean: &MeanFields,
+                             surface: &Option<MeanSurfacePressure>,
+                             writers: &Option<Writers>|
+     -> io::Result<()> {
+        let Some(w) = writers else { return Ok(()) };
+        if mean.steps() == 0 {
+            return Ok(());
+        }
+        mean.write_csv(&w.dir.join("mean_fields.csv"), scene.fluid.density)?;
+        if let Some(s) = surface {
+            s.write_csv(
+                &w.dir.join("mean_surface.csv"),
+                scene.fluid.density,
+                scene.fluid.reference_velocity,
+                mean.window(),
+            )?;
+        }
+        Ok(())
+    };
     let mut outcome: Result<(), String> = Ok(());
     let write_outputs = |sim: &Simulation,
                          report: &crate::solver::StepReport,
@@ -232,15 +269,38 @@ pub fn run_scene(
                     series.probe_vorticity.push(sim.probe(p.x, p.y).vorticity);
                 }
                 let t0 = Instant::now();
+                let frames_before = vtk_frame_count(&writers);
                 if let Err(e) =
                     write_outputs(&sim, &report, &mut writers, &mut next_vtk, &mut snapshots)
                 {
                     outcome = Err(format!("writing outputs: {e}"));
                 }
+                if let Some(mean) = &mut mean_fields {
+                    if sim.time() + 1e-9 >= analysis_start {
+                        mean.add(sim.particles(), sim.hydrostatic_pressure(), sim.time());
+                        if let Some(s) = &mut mean_surface {
+                            s.add(sim.particles(), sim.hydrostatic_pressure());
+                        }
+                    }
+                    // Rewritten with every VTK frame, so an interrupted run keeps its means.
+                    if vtk_frame_count(&writers) > frames_before {
+                        if let Err(e) = write_mean_fields(mean, &mean_surface, &writers) {
+                            outcome = Err(format!("writing mean_fields.csv: {e}"));
+                        }
+                    }
+                }
                 output_seconds += t0.elapsed().as_secs_f64();
                 on_step(&sim);
             }
             Err(e) => outcome = Err(e.to_string()),
+        }
+    }
+    // The means so far, also after a failure (they stop at the last good step).
+    if let Some(mean) = &mean_fields {
+        if let Err(e) = write_mean_fields(mean, &mean_surface, &writers) {
+            if outcome.is_ok() {
+                outcome = Err(format!("writing mean_fields.csv: {e}"));
+            }
         }
     }
     // Closing picture.
@@ -271,10 +331,7 @@ pub fn run_scene(
     }
     let mut summary = summarize(&sim, &series, started.elapsed().as_secs_f64());
     summary.stage_seconds.output = output_seconds;
-    summary.vtk_frames = writers
-        .as_ref()
-        .and_then(|w| w.vtk.as_ref())
-        .map_or(0, |v| v.frame_count());
+    summary.vtk_frames = vtk_frame_count(&writers);
     if let Err(cause) = &outcome {
         summary.status = "failed".into();
         summary.error = Some(cause.clone());
@@ -291,6 +348,13 @@ pub fn run_scene(
         Ok(()) => Ok(summary),
         Err(cause) => Err(fail(summary, cause)),
     }
+}
+
+fn vtk_frame_count(writers: &Option<Writers>) -> usize {
+    writers
+        .as_ref()
+        .and_then(|w| w.vtk.as_ref())
+        .map_or(0, |v| v.frame_count())
 }
 
 /// Figures of a run from its series.

@@ -1,10 +1,15 @@
-"""Mean pressure coefficient around the cylinder from a run's VTK frames (docs/validation.md).
+"""Mean pressure coefficient around the cylinder from a run's mean surface or VTK frames (docs/validation.md).
 
-    python examples/python/surface_pressure.py RUN_DIR [--from T0] [--to T1] [--bins 9] [--out CSV]
+    python examples/python/surface_pressure.py RUN_DIR [--bins 9] [--out CSV]
+    python examples/python/surface_pressure.py RUN_DIR --frames [--from T0] [--to T1] ...
 
-Reads `RUN_DIR/scene.toml` and the frames of `RUN_DIR/vtk/particles.pvd` with t in [T0, T1]
-(default: the scene's analysis window to the last frame) and prints, per angle bin measured
-from the front stagnation point (0°) to the base (180°), both sides of the wake together:
+Reads `RUN_DIR/scene.toml` and `RUN_DIR/mean_surface.csv` (written by runs with
+`output.mean_fields` set: the ring's pressure averaged over every step of the analysis window)
+or, without one or with --frames, the frames of `RUN_DIR/vtk/particles.pvd` with t in [T0, T1]
+(default: the scene's analysis window to the last frame). Frames sample the pressure's
+oscillation at f ≈ 2–5 U/D rather than averaging it: a few of them leave Cp uncertain by about
+±0.1. Prints, per angle bin measured from the front stagnation point (0°) to the base (180°),
+both sides of the wake together:
 
     Cp = (p_ring − p_ref) / (½ ρ U²), ρ and U the scene's fluid.density and
     fluid.reference_velocity (as for Cd)
@@ -12,8 +17,8 @@ from the front stagnation point (0°) to the base (180°), both sides of the wak
 * p_ring: the pressure of the cylinder's outermost ring of wall particles (radius R − d/2), the
   Adami extrapolation of the fluid's — the pressure the force integral uses.
 * p_ref: the mean fluid pressure in a slab one diameter inside the inflow (x = x_min + D,
-  |y − y_c| > 2 D, away from the body), frame by frame: the outflow holds p = 0, so the level
-  upstream moves with the domain's inflow-to-outflow pressure drop.
+  |y − y_c| > 2 D, away from the body), step by step (frame by frame): the outflow holds
+  p = 0, so the level upstream moves with the domain's inflow-to-outflow pressure drop.
 
 Writes a CSV (`theta_deg,cp,samples`) when --out is given. Needs numpy and meshio
 (`cargo xtask test` installs them into target/venv). Exits with status 2 and a message on bad
@@ -36,6 +41,26 @@ WALL = 1  # `kind` of a wall particle in the VTK frames
 def fail(message):
     print(f"surface_pressure: {message}", file=sys.stderr)
     sys.exit(2)
+
+
+def mean_surface_cp(path, bins):
+    """Cp per angle bin from `mean_surface.csv` (one row per ring particle, both sides)."""
+    lines = path.read_text().splitlines()
+    header = lines[0]
+    rows = [line.split(",") for line in lines[2:] if line]
+    if not rows:
+        fail(f"{path} lists no ring particle")
+    if any(r[2] == "" for r in rows):
+        fail(f"{path} has no reference pressure (the domain has no fluid at x = x_min + D, "
+             f"|y - y_c| > 2 D): {header}")
+    theta = np.abs(np.array([float(r[0]) for r in rows]))
+    cp_ring = np.array([float(r[2]) for r in rows])
+    edges = np.linspace(0.0, 180.0, bins + 1)
+    k = np.minimum(np.searchsorted(edges, theta, side="right") - 1, bins - 1)
+    total, count = np.zeros(bins), np.zeros(bins, dtype=int)
+    np.add.at(total, k, cp_ring)
+    np.add.at(count, k, 1)
+    return header[2:], 0.5 * (edges[:-1] + edges[1:]), total / np.maximum(count, 1), count
 
 
 def ring_cp(run, t0, t1, bins):
@@ -74,6 +99,8 @@ def ring_cp(run, t0, t1, bins):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="output folder of `karman run`")
+    ap.add_argument("--frames", action="store_true",
+                    help="average the VTK frames even if the run has mean_surface.csv")
     ap.add_argument("--from", dest="t0", type=float, help="first frame time (default: analysis.start)")
     ap.add_argument("--to", dest="t1", type=float, help="last frame time (default: the last frame)")
     ap.add_argument("--bins", type=int, default=9, help="angle bins from 0° to 180° (default 9)")
@@ -81,11 +108,22 @@ def main():
     a = ap.parse_args()
     if a.bins < 1:
         fail(f"--bins must be at least 1, got {a.bins}")
+    mean_csv = a.run / "mean_surface.csv"
     try:
-        window, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+        scene = read_scene(a.run)
+        if "cylinder" not in scene:
+            fail(f"the scene in {a.run} has no cylinder")
+        if mean_csv.is_file() and not a.frames:
+            if a.t0 is not None or a.t1 is not None:
+                fail(f"{mean_csv} is one mean over the analysis window; --from and --to choose "
+                     f"frames (add --frames)")
+            window, theta, cp, count = mean_surface_cp(mean_csv, a.bins)
+            print(f"{a.run}: {mean_csv.name}, {window}")
+        else:
+            frames, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+            print(f"{a.run}: {len(frames)} frames, t = {frames[0][0]:g} to {frames[-1][0]:g}")
     except RunFolderError as e:
         fail(str(e))
-    print(f"{a.run}: {len(window)} frames, t = {window[0][0]:g} to {window[-1][0]:g}")
     print("theta (deg) " + " ".join(f"{t:6.0f}" for t in theta))
     print("Cp          " + " ".join("     -" if n == 0 else f"{c:6.2f}" for c, n in zip(cp, count)))
     if a.out:

@@ -1,6 +1,8 @@
-//! What a run measures: the force on the cylinder, point probes, and spectra (Strouhal number).
+//! What a run measures: the force on the cylinder, point probes, spectra (Strouhal number) and
+//! time-averaged fields.
 
 mod forces;
+pub mod mean_fields;
 mod probes;
 pub mod spectrum;
 pub mod window;

@@ -353,6 +353,10 @@ pub struct Output {
     /// Colour scale of the vorticity pictures: ±this value.
     #[serde(default = "default_vorticity_range")]
     pub vorticity_range: f64,
+    /// Width of the square cells of `mean_fields.csv`, the fields averaged over every step of
+    /// the analysis window; 0 = none.
+    #[serde(default)]
+    pub mean_fields: f64,
 }
 
 impl Default for Output {
@@ -361,6 +365,7 @@ impl Default for Output {
             vtk_interval: default_vtk_interval(),
             snapshots: Vec::new(),
             vorticity_range: default_vorticity_range(),
+            mean_fields: 0.0,
         }
     }
 }
@@ -777,6 +782,25 @@ impl Scene {
             }
         }
         positive("output.vorticity_range", self.output.vorticity_range)?;
+        finite("output.mean_fields", self.output.mean_fields)?;
+        if self.output.mean_fields < 0.0 {
+            return err(
+                "output.mean_fields",
+                "must be ≥ 0 (a cell width; 0 = no mean fields)".into(),
+            );
+        }
+        let cells = (self.domain.x_max - self.domain.x_min)
+            * (self.domain.y_max - self.domain.y_min)
+            / self.output.mean_fields.powi(2);
+        if self.output.mean_fields > 0.0 && cells > 1e7 {
+            return err(
+                "output.mean_fields",
+                format!(
+                    "{} is {cells:.3e} cells over the domain; at most 1e7",
+                    self.output.mean_fields
+                ),
+            );
+        }
         if let Some(start) = self.analysis.start {
             finite("analysis.start", start)?;
             if start < 0.0 {
@@ -1014,6 +1038,21 @@ mod tests {
             .with_overrides(&["probes=[{x=0.1, y=0.0}]".into()])
             .unwrap_err();
         assert_eq!(e.key, "probes[0]");
+    }
+
+    #[test]
+    fn mean_fields_cells_are_validated_with_their_key() {
+        let scene = Scene::load("re100").unwrap();
+        for bad in ["-0.5", "nan", "1e-4"] {
+            let e = scene
+                .with_overrides(&[format!("output.mean_fields={bad}")])
+                .unwrap_err();
+            assert_eq!(e.key, "output.mean_fields", "{bad}: {e}");
+        }
+        let ok = scene
+            .with_overrides(&["output.mean_fields=0.25".into()])
+            .unwrap();
+        assert_eq!(ok.output.mean_fields, 0.25);
     }
 
     #[test]
