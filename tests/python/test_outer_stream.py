@@ -6,11 +6,12 @@ else target/release/karman) on the small scene started in the free stream (about
 """
 
 import re
+import subprocess
 
 import meshio
 import numpy as np
 import pytest
-from karman_bin import ROOT, karman_or_skip, karman_run, run_script, started_small_run
+from karman_bin import ROOT, SMALL, karman_or_skip, karman_run, run_script, started_small_run
 
 SCRIPT = ROOT / "examples" / "python" / "outer_stream.py"
 ROW = re.compile(r"^\s*(-?[\d.]+)\s+([\d.]+)(\s+-?[\d.]+){8}\s*$", re.M)
@@ -132,7 +133,7 @@ def test_a_real_run_is_read(small_run):
 def test_a_run_with_mean_fields_is_read(tmp_path):
     """`output.mean_fields` makes the run write the means of every step of the analysis
     window; the script reads them: the samples per step match the band's particle count."""
-    run = karman_run(karman_or_skip(), ROOT / "fmu" / "resources" / "small.toml", tmp_path / "run",
+    run = karman_run(karman_or_skip(), SMALL, tmp_path / "run",
                      0.3, 'initial.velocity="inflow"', "inflow.ramp_time=0.0",
                      "output.mean_fields=0.25", "analysis.start=0.1")
     header = (run / "mean_fields.csv").read_text().splitlines()[:2]
@@ -156,3 +157,22 @@ def test_bad_input_is_refused_with_a_message(small_run, tmp_path):
     assert status == 2 and "leaves no fluid" in text, text
     status, text = script(small_run, "--band", "1.5", "--bin", "0")
     assert status == 2 and "--bin" in text, text
+
+
+def test_a_failed_run_keeps_its_means_up_to_the_last_good_step(tmp_path):
+    """A run that goes unstable (inflow 4 U, density error bound 0.17) still writes its mean
+    fields and surface, over the steps before the failed one."""
+    out = tmp_path / "run"
+    proc = subprocess.run([karman_or_skip(), "run", SMALL, "--quiet", "--threads", "1", "--t-end", "2",
+                           "--out", str(out), "--set", "analysis.start=0", "--set",
+                           "output.mean_fields=0.5", "--set", "inflow.u=4", "--set",
+                           "solver.density_error_limit=0.17"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 1 and "unstable" in proc.stderr, proc.stderr
+    steps = re.match(r"# mean over (\d+) steps, t = [\d.e-]+ to ([\d.e-]+)",
+                     (out / "mean_fields.csv").read_text())
+    assert steps, (out / "mean_fields.csv").read_text()[:200]
+    solver = (out / "solver.csv").read_text().splitlines()
+    assert int(steps[1]) == len(solver) - 1, (steps[0], len(solver))
+    assert float(steps[2]) == float(solver[-1].split(",")[0]), (steps[0], solver[-1])
+    assert (out / "mean_surface.csv").read_text().startswith(f"# mean over {steps[1]} steps")
