@@ -1,6 +1,7 @@
 //! A whole run of a scene with its outputs: `forces.csv`, `probes.csv`, `vtk/particles.pvd`,
-//! vorticity pictures, `mean_fields.csv` (when `output.mean_fields` is set) and `summary.json`. Used by the CLI; the library user can drive a
-//! [`Simulation`] directly instead.
+//! vorticity pictures, `mean_fields.csv` and `mean_surface.csv` (when `output.mean_fields` is
+//! set) and `summary.json`. Used by the CLI; the library user can drive a [`Simulation`]
+//! directly instead.
 //!
 //! Outputs are flushed as they are written: a run that fails (unstable step, I/O error) or is
 //! interrupted leaves valid CSV and VTK files up to that point, and a failed run still writes
