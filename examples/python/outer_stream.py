@@ -15,7 +15,7 @@ in x bins --bin wide and prints per bin:
 
 The means come from the run's `mean_fields.csv` (`--set output.mean_fields=0.25`: every step
 of the analysis window) when it has one; otherwise, or with --frames, from the VTK frames in
-[--from, --to]. Frames sample the pressure's oscillation at f ≈ 2–5 U/D instead of averaging
+[--from, --to]. Frames sample the pressure's oscillation at f ≈ 1–10 U/D instead of averaging
 it, so their means of p and B scatter by several hundredths (the frame-to-frame standard error
 is printed); the mean fields do not.
 

@@ -7,7 +7,7 @@ Reads `RUN_DIR/scene.toml` and `RUN_DIR/mean_surface.csv` (written by runs with
 `output.mean_fields` set: the ring's pressure averaged over every step of the analysis window)
 or, without one or with --frames, the frames of `RUN_DIR/vtk/particles.pvd` with t in [T0, T1]
 (default: the scene's analysis window to the last frame). Frames sample the pressure's
-oscillation at f ≈ 2–5 U/D rather than averaging it: a few of them leave Cp uncertain by about
+oscillation at f ≈ 1–10 U/D rather than averaging it: a few of them leave Cp uncertain by about
 ±0.1. Prints, per angle bin measured from the front stagnation point (0°) to the base (180°),
 both sides of the wake together:
 

@@ -1,7 +1,7 @@
 //! Time-averaged fields on a grid of square cells (`output.mean_fields`): every step of the
 //! analysis window adds each fluid particle's velocity, pressure, |u|² and vorticity to the cell
 //! it is in. A mean over steps is what the flow's mean pressure needs: the pressure carries an
-//! oscillation at f ≈ 2–5 U/D (the density relaxation's spring, `docs/validation.md`) that a
+//! oscillation at f ≈ 1–10 U/D (the density relaxation's spring, `docs/validation.md`) that a
 //! handful of VTK frames samples rather than averages — ±0.4 at x = 0 in the steady box, against
 //! a mean pressure difference of 0.1 along the stream.
 //!
