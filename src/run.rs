@@ -160,7 +160,7 @@ pub fn run_scene(
         .collect();
     snapshots.sort_by(f64::total_cmp);
     // Fields averaged over every step of the analysis window (as the summary's figures are).
-    let analysis_start = scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end);
+    let means_from = analysis_start(scene, t_end);
     let mut mean_fields = (scene.output.mean_fields > 0.0 && writers.is_some()).then(|| {
         let d = &scene.domain;
         MeanFields::new(
@@ -277,7 +277,7 @@ pub fn run_scene(
                     outcome = Err(format!("writing outputs: {e}"));
                 }
                 if let Some(mean) = &mut mean_fields {
-                    if sim.time() + 1e-9 >= analysis_start {
+                    if sim.time() + 1e-9 >= means_from {
                         mean.add(sim.particles(), sim.hydrostatic_pressure(), sim.time());
                         if let Some(s) = &mut mean_surface {
                             s.add(sim.particles(), sim.hydrostatic_pressure());
@@ -286,7 +286,7 @@ pub fn run_scene(
                     // Rewritten with every VTK frame, so an interrupted run keeps its means.
                     if vtk_frame_count(&writers) > frames_before {
                         if let Err(e) = write_mean_fields(mean, &mean_surface, &writers) {
-                            outcome = Err(format!("writing mean_fields.csv: {e}"));
+                            outcome = Err(format!("writing the mean fields: {e}"));
                         }
                     }
                 }
@@ -300,7 +300,7 @@ pub fn run_scene(
     if let Some(mean) = &mean_fields {
         if let Err(e) = write_mean_fields(mean, &mean_surface, &writers) {
             if outcome.is_ok() {
-                outcome = Err(format!("writing mean_fields.csv: {e}"));
+                outcome = Err(format!("writing the mean fields: {e}"));
             }
         }
     }
@@ -358,12 +358,18 @@ fn vtk_frame_count(writers: &Option<Writers>) -> usize {
         .map_or(0, |v| v.frame_count())
 }
 
+/// Start of the window the summary's figures and the mean fields are taken over: the scene's
+/// `analysis.start`, by default the second half of the run.
+fn analysis_start(scene: &Scene, t_end: f64) -> f64 {
+    scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end)
+}
+
 /// Figures of a run from its series.
 pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
     let scene = sim.scene();
     let totals = sim.totals();
     let t_end = sim.time();
-    let start = scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end);
+    let start = analysis_start(scene, t_end);
     let u = scene.fluid.reference_velocity;
     let d = scene
         .cylinder

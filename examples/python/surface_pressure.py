@@ -43,6 +43,24 @@ def fail(message):
     sys.exit(2)
 
 
+class AngleBins:
+    """Cp summed into bins of the angle from the front stagnation point, 0° to 180°."""
+
+    def __init__(self, bins):
+        self.edges = np.linspace(0.0, 180.0, bins + 1)
+        self.total, self.count = np.zeros(bins), np.zeros(bins, dtype=int)
+
+    def add(self, theta, cp):
+        k = np.minimum(np.searchsorted(self.edges, theta, side="right") - 1, len(self.total) - 1)
+        np.add.at(self.total, k, cp)
+        np.add.at(self.count, k, 1)
+
+    def means(self):
+        """Bin centres, mean Cp per bin (0 where empty) and samples per bin."""
+        centres = 0.5 * (self.edges[:-1] + self.edges[1:])
+        return centres, self.total / np.maximum(self.count, 1), self.count
+
+
 def mean_surface_cp(path, bins):
     """Cp per angle bin from `mean_surface.csv` (one row per ring particle, both sides)."""
     lines = path.read_text().splitlines()
@@ -53,20 +71,13 @@ def mean_surface_cp(path, bins):
     if any(r[2] == "" for r in rows):
         fail(f"{path} has no reference pressure (the domain has no fluid at x = x_min + D, "
              f"|y - y_c| > 2 D): {header}")
-    theta = np.abs(np.array([float(r[0]) for r in rows]))
-    cp_ring = np.array([float(r[2]) for r in rows])
-    edges = np.linspace(0.0, 180.0, bins + 1)
-    k = np.minimum(np.searchsorted(edges, theta, side="right") - 1, bins - 1)
-    total, count = np.zeros(bins), np.zeros(bins, dtype=int)
-    np.add.at(total, k, cp_ring)
-    np.add.at(count, k, 1)
-    return header[2:], 0.5 * (edges[:-1] + edges[1:]), total / np.maximum(count, 1), count
+    binned = AngleBins(bins)
+    binned.add(np.abs(np.array([float(r[0]) for r in rows])), np.array([float(r[2]) for r in rows]))
+    return (header[2:], *binned.means())
 
 
-def ring_cp(run, t0, t1, bins):
-    scene = read_scene(run)
-    if "cylinder" not in scene:
-        fail(f"the scene in {run} has no cylinder")
+def ring_cp(run, scene, t0, t1, bins):
+    """Cp per angle bin from the VTK frames in [t0, t1], each against its own reference."""
     (cx, cy), diameter = scene["cylinder"]["center"], scene["cylinder"]["diameter"]
     spacing = scene["particles"]["spacing"]
     rho, u_ref = scene["fluid"].get("density", 1.0), scene["fluid"].get("reference_velocity", 1.0)
@@ -75,8 +86,7 @@ def ring_cp(run, t0, t1, bins):
     if t0 is None:
         t0 = scene.get("analysis", {}).get("start", 0.0)
     window = frames_between(run, t0, math.inf if t1 is None else t1)
-    edges = np.linspace(0.0, 180.0, bins + 1)
-    total, count = np.zeros(bins), np.zeros(bins, dtype=int)
+    binned = AngleBins(bins)
     for _, path in window:
         m = meshio.read(path)
         x, y = m.points[:, 0] - cx, m.points[:, 1] - cy
@@ -88,12 +98,8 @@ def ring_cp(run, t0, t1, bins):
             fail(f"{path.name}: no wall ring at r = {ring:g} or no fluid at x = {x_ref:g}")
         cp = (p[on_ring] - p[slab].mean()) / (0.5 * rho * u_ref**2)
         theta = np.degrees(np.arccos(np.clip(-x[on_ring] / r[on_ring], -1.0, 1.0)))
-        k = np.minimum(np.searchsorted(edges, theta, side="right") - 1, bins - 1)
-        np.add.at(total, k, cp)
-        np.add.at(count, k, 1)
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    cp = total / np.maximum(count, 1)
-    return window, centres, cp, count
+        binned.add(theta, cp)
+    return (window, *binned.means())
 
 
 def main():
@@ -120,7 +126,7 @@ def main():
             window, theta, cp, count = mean_surface_cp(mean_csv, a.bins)
             print(f"{a.run}: {mean_csv.name}, {window}")
         else:
-            frames, theta, cp, count = ring_cp(a.run, a.t0, a.t1, a.bins)
+            frames, theta, cp, count = ring_cp(a.run, scene, a.t0, a.t1, a.bins)
             print(f"{a.run}: {len(frames)} frames, t = {frames[0][0]:g} to {frames[-1][0]:g}")
     except RunFolderError as e:
         fail(str(e))

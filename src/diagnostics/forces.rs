@@ -26,6 +26,16 @@ pub struct Force {
     pub cl: f64,
 }
 
+/// The outermost ring of the cylinder's wall particles, the one the force integral runs over
+/// (radius R − d/2): the offset (dx, dy) and distance r of a wall particle at (x, y) from the
+/// centre if it lies on that ring.
+pub fn on_outer_ring(cylinder: &Cylinder, spacing: f64, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+    let ring = 0.5 * cylinder.diameter - 0.5 * spacing;
+    let (dx, dy) = (x - cylinder.center[0], y - cylinder.center[1]);
+    let r = dx.hypot(dy);
+    ((r - ring).abs() < 0.25 * spacing && r > 0.0).then_some((dx, dy, r))
+}
+
 /// Sum the force in index order (the result does not depend on the thread count).
 pub fn cylinder_force(
     ps: &Particles,
@@ -37,16 +47,12 @@ pub fn cylinder_force(
     u_ref: f64,
 ) -> Force {
     let radius = 0.5 * cylinder.diameter;
-    let ring = radius - 0.5 * spacing;
-    let [cx, cy] = cylinder.center;
     let (mut px, mut py, mut n_ring) = (0.0, 0.0, 0usize);
     let (mut vx, mut vy) = (0.0, 0.0);
     for i in 0..ps.len() {
         match ps.kind[i] {
             Kind::Wall => {
-                let (dx, dy) = (ps.x[i] - cx, ps.y[i] - cy);
-                let r = dx.hypot(dy);
-                if (r - ring).abs() < 0.25 * spacing && r > 0.0 {
+                if let Some((dx, dy, r)) = on_outer_ring(cylinder, spacing, ps.x[i], ps.y[i]) {
                     px -= ps.p[i] * dx / r;
                     py -= ps.p[i] * dy / r;
                     n_ring += 1;

@@ -11,6 +11,7 @@
 //! [`MeanSurfacePressure`] does the same for the pressure on the cylinder's outer wall ring, the
 //! pressure the force integral uses, as Cp against a reference upstream.
 
+use super::on_outer_ring;
 use crate::particles::{Kind, Particles};
 use crate::scene::Cylinder;
 use crate::solver::hydrostatic::HydrostaticPressure;
@@ -170,11 +171,9 @@ impl MeanFields {
 /// upstream end (|x − (x_min + D)| < d, |y − y_c| > 2 D: away from the body), over every step.
 #[derive(Debug, Clone)]
 pub struct MeanSurfacePressure {
-    centre: [f64; 2],
-    ring: f64,
+    cylinder: Cylinder,
     spacing: f64,
     x_ref: f64,
-    diameter: f64,
     /// Angle of each ring particle from the front stagnation point, degrees in (−180, 180]
     /// (positive on the side y > y_c), sorted; found at the first step (walls do not move).
     angles: Vec<f64>,
@@ -188,11 +187,9 @@ pub struct MeanSurfacePressure {
 impl MeanSurfacePressure {
     pub fn new(cylinder: &Cylinder, spacing: f64, x_min: f64) -> MeanSurfacePressure {
         MeanSurfacePressure {
-            centre: cylinder.center,
-            ring: 0.5 * cylinder.diameter - 0.5 * spacing,
+            cylinder: cylinder.clone(),
             spacing,
             x_ref: x_min + cylinder.diameter,
-            diameter: cylinder.diameter,
             angles: Vec::new(),
             sums: Vec::new(),
             reference_sum: 0.0,
@@ -201,10 +198,10 @@ impl MeanSurfacePressure {
         }
     }
 
+    /// The angle of a wall particle on the force integral's ring.
     fn angle(&self, x: f64, y: f64) -> Option<f64> {
-        let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
-        let r = dx.hypot(dy);
-        ((r - self.ring).abs() < 0.25 * self.spacing && r > 0.0).then(|| dy.atan2(-dx).to_degrees())
+        on_outer_ring(&self.cylinder, self.spacing, x, y)
+            .map(|(dx, dy, _)| dy.atan2(-dx).to_degrees())
     }
 
     pub fn add(&mut self, ps: &Particles, hydrostatic: HydrostaticPressure) {
@@ -231,7 +228,8 @@ impl MeanSurfacePressure {
                 }
                 Kind::Fluid
                     if (ps.x[i] - self.x_ref).abs() < self.spacing
-                        && (ps.y[i] - self.centre[1]).abs() > 2.0 * self.diameter =>
+                        && (ps.y[i] - self.cylinder.center[1]).abs()
+                            > 2.0 * self.cylinder.diameter =>
                 {
                     slab += pressure(i);
                     slab_n += 1;
@@ -270,8 +268,8 @@ impl MeanSurfacePressure {
                 reference.map_or("none".to_string(), |r| format!("{r:e}")),
                 self.x_ref,
                 self.spacing,
-                self.centre[1],
-                2.0 * self.diameter
+                self.cylinder.center[1],
+                2.0 * self.cylinder.diameter
             )?;
             writeln!(out, "theta_deg,p,cp")?;
             let q = 0.5 * rho0 * u_ref * u_ref;

@@ -7,5 +7,5 @@ mod probes;
 pub mod spectrum;
 pub mod window;
 
-pub use forces::{cylinder_force, Force};
+pub use forces::{cylinder_force, on_outer_ring, Force};
 pub use probes::{probe_values, ProbeValues};
