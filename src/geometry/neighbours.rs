@@ -213,8 +213,8 @@ impl NeighbourList {
         let (cx, cy) = self.cell_coords(xi, yi);
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         let far = reach + self.h_near[cy * self.nx + cx];
-        let rx = (far / self.cell_w).ceil() as i64;
-        let ry = (far / self.cell_h).ceil() as i64;
+        let rx = ceil_positive(far / self.cell_w);
+        let ry = ceil_positive(far / self.cell_h);
         let (cx, cy) = (cx as i64, cy as i64);
         // The x range as up to three runs of cells (first, last, image shift), in order.
         let mut runs = [(0i64, -1i64, 0.0f64); 3];
@@ -312,8 +312,10 @@ impl NeighbourList {
 
     #[inline(always)]
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
-        let cx = ((x - self.x0) / self.cell_w).floor();
-        let cy = ((y - self.y0) / self.cell_h).floor();
+        // No floor (a libm call per particle on baseline x86-64): negative coordinates clamp to
+        // cell 0, and for c ≥ 0 the cast truncates, which is the floor.
+        let cx = (x - self.x0) / self.cell_w;
+        let cy = (y - self.y0) / self.cell_h;
         let clamp = |c: f64, n: usize| -> usize {
             if c.is_nan() || c < 0.0 {
                 0
@@ -412,6 +414,14 @@ fn dedupe(c: &mut [usize; 3]) {
     }
 }
 
+/// ⌈t⌉ for a finite t ≥ 0, without the libm call `f64::ceil` is on baseline x86-64 (once per
+/// particle in the search).
+#[inline(always)]
+fn ceil_positive(t: f64) -> i64 {
+    let r = t as i64;
+    r + i64::from((r as f64) < t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -422,6 +432,27 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn ceil_positive_is_the_ceiling() {
+        let mut seed = 7u64;
+        for t in [
+            0.0,
+            1.0,
+            2.0,
+            0.5,
+            1e-300,
+            3.0 - 1e-15,
+            3.0 + 1e-15,
+            1e9 + 0.5,
+        ] {
+            assert_eq!(ceil_positive(t), t.ceil() as i64, "{t}");
+        }
+        for _ in 0..10_000 {
+            let t = 50.0 * rng(&mut seed);
+            assert_eq!(ceil_positive(t), t.ceil() as i64, "{t}");
+        }
     }
 
     /// Every j with |x_i − x_j| < h_i + h_j + extra (minimum image), by brute force, sorted.

@@ -51,8 +51,9 @@ impl CoarseLevel {
                     return usize::MAX;
                 }
                 let (x, y) = per.wrap(ps.x[i], ps.y[i]);
-                let cx = (((x - x0) / w).floor().max(0.0) as usize).min(nx - 1);
-                let cy = (((y - y0) / h).floor().max(0.0) as usize).min(ny - 1);
+                // For c ≥ 0 the cast truncates, which is the floor (and NaN maps to 0).
+                let cx = (((x - x0) / w).max(0.0) as usize).min(nx - 1);
+                let cy = (((y - y0) / h).max(0.0) as usize).min(ny - 1);
                 cy * nx + cx
             }));
         // Counting sort of the particles by cell.

@@ -555,9 +555,12 @@ impl Simulation {
         let limit = 50.0 * self.params.u_ref.max(self.inflow[0].hypot(self.inflow[1]));
         let ps = &self.particles;
         // The first fluid particle (in index order) that fails, found in parallel.
+        // Squared speeds: no hypot per particle (a non-finite or overflowing square fails too,
+        // and the message below is made from the particle's own values).
+        let limit2 = limit * limit;
         let fails = |i: usize| {
-            let speed = ws.vxs[i].hypot(ws.vys[i]);
-            !speed.is_finite() || !ws.xs[i].is_finite() || !ws.ys[i].is_finite() || speed > limit
+            let speed2 = ws.vxs[i] * ws.vxs[i] + ws.vys[i] * ws.vys[i];
+            !speed2.is_finite() || !ws.xs[i].is_finite() || !ws.ys[i].is_finite() || speed2 > limit2
         };
         let first = (0..ps.len())
             .into_par_iter()
@@ -967,7 +970,8 @@ impl Simulation {
         (0..ps.len())
             .into_par_iter()
             .filter(|&i| ps.kind[i] != Kind::Wall)
-            .map(|i| ps.vx[i].hypot(ps.vy[i]))
+            .map(|i| ps.vx[i] * ps.vx[i] + ps.vy[i] * ps.vy[i])
             .reduce(|| 0.0, f64::max)
+            .sqrt()
     }
 }
