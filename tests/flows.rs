@@ -45,6 +45,50 @@ fn taylor_green_energy_decay() {
     assert!(worst < 0.05, "kinetic energy off by {worst}");
 }
 
+/// A fluid particle thrown beyond the speed bound (50 × the reference speed), or given a
+/// non-finite velocity, fails the step with that cause, and the state stays that of the step's
+/// start: time, positions and velocities bitwise.
+#[test]
+fn a_runaway_or_non_finite_particle_fails_the_step_with_its_cause() {
+    for (speed, cause) in [
+        (1.0e4, "reached speed"),
+        (f64::NAN, "non-finite velocity"),
+        (f64::INFINITY, "non-finite velocity"),
+    ] {
+        let scene = Scene::load("taylor-green").unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        sim.step().unwrap();
+        let ps = sim.particles_mut();
+        let i = (ps.len() / 2..ps.len())
+            .find(|&i| ps.kind[i] == Kind::Fluid)
+            .unwrap();
+        ps.vx[i] = speed;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let ps = sim.particles();
+        let before = (
+            sim.time(),
+            bits(&ps.x),
+            bits(&ps.y),
+            bits(&ps.vx),
+            bits(&ps.vy),
+        );
+        let error = sim.step().unwrap_err().to_string();
+        assert!(error.contains(cause), "vx = {speed}: {error}");
+        let ps = sim.particles();
+        let after = (
+            sim.time(),
+            bits(&ps.x),
+            bits(&ps.y),
+            bits(&ps.vx),
+            bits(&ps.vy),
+        );
+        assert!(
+            before == after,
+            "vx = {speed}: the failed step changed the state"
+        );
+    }
+}
+
 /// Plane Poiseuille flow at steady state: u(y) = 4 U y (1 − y) within 3 % of U at 20
 /// particles across (measured: 0.6 %; 4 % high everywhere before the Morris operator's lattice
 /// correction, see docs/validation.md).

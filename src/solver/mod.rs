@@ -555,31 +555,31 @@ impl Simulation {
         let limit = 50.0 * self.params.u_ref.max(self.inflow[0].hypot(self.inflow[1]));
         let ps = &self.particles;
         // The first fluid particle (in index order) that fails, found in parallel.
-        // Squared speeds: no hypot per particle (a non-finite or overflowing square fails too,
-        // and the message below is made from the particle's own values).
+        // Squared speeds: no hypot per particle. An overflowing square is +inf, above the limit.
         let limit2 = limit * limit;
-        let fails = |i: usize| {
-            let speed2 = ws.vxs[i] * ws.vxs[i] + ws.vys[i] * ws.vys[i];
-            !speed2.is_finite() || !ws.xs[i].is_finite() || !ws.ys[i].is_finite() || speed2 > limit2
+        let finite = |i: usize| {
+            ws.vxs[i].is_finite()
+                && ws.vys[i].is_finite()
+                && ws.xs[i].is_finite()
+                && ws.ys[i].is_finite()
         };
+        let fails = |i: usize| !finite(i) || ws.vxs[i] * ws.vxs[i] + ws.vys[i] * ws.vys[i] > limit2;
         let first = (0..ps.len())
             .into_par_iter()
             .find_first(|&i| ps.kind[i] == Kind::Fluid && fails(i));
         if let Some(i) = first {
-            let (u, v) = (ws.vxs[i], ws.vys[i]);
-            let speed = u.hypot(v);
-            if !speed.is_finite() || !ws.xs[i].is_finite() || !ws.ys[i].is_finite() {
+            // The particle failed one of the two tests above; say which.
+            if !finite(i) {
                 return unstable(format!(
                     "fluid particle at ({:.3}, {:.3}) got a non-finite velocity or position",
                     ps.x[i], ps.y[i]
                 ));
             }
-            if speed > limit {
-                return unstable(format!(
-                    "fluid particle at ({:.3}, {:.3}) reached speed {speed:.3e}, beyond 50 × the reference speed",
-                    ps.x[i], ps.y[i]
-                ));
-            }
+            let speed = ws.vxs[i].hypot(ws.vys[i]);
+            return unstable(format!(
+                "fluid particle at ({:.3}, {:.3}) reached speed {speed:.3e}, beyond 50 × the reference speed",
+                ps.x[i], ps.y[i]
+            ));
         }
         Ok(())
     }
