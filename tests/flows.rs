@@ -45,6 +45,17 @@ fn taylor_green_energy_decay() {
     assert!(worst < 0.05, "kinetic energy off by {worst}");
 }
 
+/// Time, positions and velocities by their bits: equal also where a value is NaN
+/// (`Simulation::save_state` compares as f64, where NaN ≠ NaN).
+fn state_bits(sim: &Simulation) -> (u64, [Vec<u64>; 4]) {
+    let ps = sim.particles();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    (
+        sim.time().to_bits(),
+        [bits(&ps.x), bits(&ps.y), bits(&ps.vx), bits(&ps.vy)],
+    )
+}
+
 /// A fluid particle thrown beyond the speed bound (50 × the reference speed), or given a
 /// non-finite velocity, fails the step with that cause, and the state stays that of the step's
 /// start: time, positions and velocities bitwise.
@@ -63,25 +74,10 @@ fn a_runaway_or_non_finite_particle_fails_the_step_with_its_cause() {
             .find(|&i| ps.kind[i] == Kind::Fluid)
             .unwrap();
         ps.vx[i] = speed;
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        let ps = sim.particles();
-        let before = (
-            sim.time(),
-            bits(&ps.x),
-            bits(&ps.y),
-            bits(&ps.vx),
-            bits(&ps.vy),
-        );
+        let before = state_bits(&sim);
         let error = sim.step().unwrap_err().to_string();
         assert!(error.contains(cause), "vx = {speed}: {error}");
-        let ps = sim.particles();
-        let after = (
-            sim.time(),
-            bits(&ps.x),
-            bits(&ps.y),
-            bits(&ps.vx),
-            bits(&ps.vy),
-        );
+        let after = state_bits(&sim);
         assert!(
             before == after,
             "vx = {speed}: the failed step changed the state"
