@@ -161,12 +161,16 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout, u32) {
     let n_wall = layers_for_support(h, dy).max(3);
     let mass = rho0 * dx * dy;
     let lattice = |kind, x, y| site(kind, x, y, outer, d, mass);
-    // Inflow and outflow strips continue the lattice beyond the x ends.
+    // Inflow and outflow strips continue the lattice beyond the x ends; staggered inflow rows
+    // keep their offsets, since each particle that enters is replaced one depth behind it.
+    let staggered = scene.inflow.as_ref().is_some_and(|f| f.staggered_rows);
     let (x_lo, x_hi) = if dom.x_boundary == XBoundary::InflowOutflow {
         for k in 0..n_strip {
             for j in 0..ny {
                 let y = dom.y_min + (j as f64 + 0.5) * dy;
-                ps.push(lattice(Kind::Inlet, dom.x_min - (k as f64 + 0.5) * dx, y));
+                let offset = if staggered { row_offset(j) * dx } else { 0.0 };
+                let x_in = dom.x_min - (k as f64 + 0.5) * dx + offset;
+                ps.push(lattice(Kind::Inlet, x_in, y));
                 ps.push(lattice(Kind::Outlet, dom.x_max + (k as f64 + 0.5) * dx, y));
             }
         }
@@ -236,6 +240,13 @@ pub fn build_initial_particles(scene: &Scene) -> (Particles, Layout, u32) {
     (ps, layout, pairs)
 }
 
+/// Offset of inflow row j in lattice spacings, in [−½, ½): the golden-ratio sequence, whose
+/// neighbouring rows are far apart and whose offsets cover the interval evenly for any row count.
+fn row_offset(j: usize) -> f64 {
+    let golden = 0.5 * (5f64.sqrt() - 1.0);
+    (j as f64 * golden).fract() - 0.5
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,6 +262,62 @@ mod tests {
         // Three rings of wall particles (28 + 22 + 16 at d = 0.1).
         assert_eq!(ps.count(Kind::Wall), 66);
         assert_eq!(ps.count(Kind::Inlet), ps.count(Kind::Outlet));
+    }
+
+    /// Staggered inflow rows: the same particles as the plain strip, each row shifted by its
+    /// own offset within ±½ spacing (all rows different, spread over the interval), every one
+    /// inside the strip and at least half a spacing from the fluid.
+    #[test]
+    fn staggered_inflow_rows_keep_the_strip_and_spread_their_offsets() {
+        let small = |staggered: bool| {
+            Scene::load("re100")
+                .unwrap()
+                .with_overrides(&[
+                    "domain.x_min=-2.0".into(),
+                    "domain.x_max=3.0".into(),
+                    "domain.y_min=-1.5".into(),
+                    "domain.y_max=1.5".into(),
+                    "probes=[{x=1.0, y=0.0}]".into(),
+                    format!("inflow.staggered_rows={staggered}"),
+                ])
+                .unwrap()
+        };
+        let (plain, _, _) = build_initial_particles(&small(false));
+        let scene = small(true);
+        let (ps, layout, _) = build_initial_particles(&scene);
+        let inlet: Vec<usize> = (0..ps.len())
+            .filter(|&i| ps.kind[i] == Kind::Inlet)
+            .collect();
+        assert_eq!(inlet.len(), plain.count(Kind::Inlet));
+        assert_eq!(ps.count(Kind::Fluid), plain.count(Kind::Fluid));
+        let (x_min, dx) = (scene.domain.x_min, layout.dx);
+        let mut offsets: Vec<(i64, f64)> = Vec::new();
+        for &i in &inlet {
+            assert!(ps.x[i] >= x_min - layout.strip_depth - 1e-12 && ps.x[i] < x_min);
+            // Offset from the plain lattice's site x_min − (k + ½) dx.
+            let k = ((x_min - ps.x[i]) / dx - 0.5).round();
+            let offset = (ps.x[i] - (x_min - (k + 0.5) * dx)) / dx;
+            assert!((-0.5..0.5).contains(&offset), "{offset}");
+            let row = (ps.y[i] / layout.dy).floor() as i64;
+            match offsets.iter().find(|(r, _)| *r == row) {
+                Some(&(_, o)) => assert!((o - offset).abs() < 1e-9, "row {row}: {o} {offset}"),
+                None => offsets.push((row, offset)),
+            }
+            for j in (0..ps.len()).filter(|&j| ps.kind[j] == Kind::Fluid) {
+                let r = (ps.x[i] - ps.x[j]).hypot(ps.y[i] - ps.y[j]);
+                assert!(r >= 0.5 * dx - 1e-12, "inlet {i} is {r} from fluid {j}");
+            }
+        }
+        let mut sorted: Vec<f64> = offsets.iter().map(|&(_, o)| o).collect();
+        sorted.sort_by(f64::total_cmp);
+        let rows = sorted.len() as f64;
+        let widest_gap = sorted
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .chain([sorted[0] + 1.0 - sorted[sorted.len() - 1]])
+            .fold(0.0, f64::max);
+        assert!(sorted.windows(2).all(|w| w[1] - w[0] > 1e-6), "{sorted:?}");
+        assert!(widest_gap < 3.0 / rows, "{widest_gap} for {rows} rows");
     }
 
     #[test]

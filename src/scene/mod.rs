@@ -207,6 +207,12 @@ pub struct Inflow {
     /// starts at a chosen time instead of whenever round-off grows into it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kick: Option<Kick>,
+    /// Offset each lattice row of the inflow strip in x by its own fraction of a spacing
+    /// (golden-ratio sequence within ±½ spacing), so that the rows enter the domain one at a
+    /// time instead of a whole column at once (a pulse at frequency U/Δx that drives the
+    /// domain-wide pressure oscillation).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub staggered_rows: bool,
 }
 
 /// Cross-stream pulse added to the inflow: v += v_kick sin²(π (t − start) / duration) for
