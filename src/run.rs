@@ -339,7 +339,9 @@ pub fn run_scene(
     }
     if let Some(w) = &writers {
         let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
-        if let Err(e) = std::fs::write(w.dir.join("summary.json"), text + "\n") {
+        let written =
+            crate::output::write_atomically(&w.dir.join("summary.json"), |f| writeln!(f, "{text}"));
+        if let Err(e) = written {
             if outcome.is_ok() {
                 outcome = Err(format!("writing summary.json: {e}"));
             }

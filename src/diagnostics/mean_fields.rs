@@ -12,10 +12,11 @@
 //! pressure the force integral uses, as Cp against a reference upstream.
 
 use super::on_outer_ring;
+use crate::output::write_atomically;
 use crate::particles::{Kind, Particles};
 use crate::scene::Cylinder;
 use crate::solver::hydrostatic::HydrostaticPressure;
-use std::io::{self, Write};
+use std::io;
 use std::path::Path;
 
 /// Sums per cell: samples, u, v, p, |u|², ω, t, t², t·u.
@@ -141,9 +142,7 @@ impl MeanFields {
     /// a comment line with the window, then `x,y,samples,u,v,p,total_pressure,vorticity,dudt`
     /// per visited cell.
     pub fn write_csv(&self, path: &Path, rho0: f64) -> io::Result<()> {
-        let tmp = path.with_extension("csv.tmp");
-        {
-            let mut out = io::BufWriter::new(std::fs::File::create(&tmp)?);
+        write_atomically(path, |out| {
             writeln!(
                 out,
                 "# mean over {} steps, t = {:e} to {:e}, cells {:e} wide",
@@ -160,9 +159,8 @@ impl MeanFields {
                     writeln!(out)?;
                 }
             }
-            out.flush()?;
-        }
-        std::fs::rename(tmp, path)
+            Ok(())
+        })
     }
 }
 
@@ -254,9 +252,7 @@ impl MeanSurfacePressure {
         u_ref: f64,
         window: (f64, f64),
     ) -> io::Result<()> {
-        let tmp = path.with_extension("csv.tmp");
-        {
-            let mut out = io::BufWriter::new(std::fs::File::create(&tmp)?);
+        write_atomically(path, |out| {
             let reference = (self.reference_steps > 0)
                 .then(|| self.reference_sum / self.reference_steps as f64);
             writeln!(
@@ -280,9 +276,8 @@ impl MeanSurfacePressure {
                     None => writeln!(out, "{a:e},{p:e},")?,
                 }
             }
-            out.flush()?;
-        }
-        std::fs::rename(tmp, path)
+            Ok(())
+        })
     }
 }
 

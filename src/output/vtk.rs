@@ -4,7 +4,7 @@
 
 use crate::particles::Particles;
 use crate::solver::hydrostatic::HydrostaticPressure;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 use vtkio::model::{
     Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version,
@@ -100,9 +100,7 @@ impl VtkSeries {
     }
 
     fn write_pvd(&self) -> io::Result<()> {
-        let tmp = self.dir.join("particles.pvd.tmp");
-        {
-            let mut f = io::BufWriter::new(std::fs::File::create(&tmp)?);
+        super::write_atomically(&self.dir.join("particles.pvd"), |f| {
             writeln!(f, "<?xml version=\"1.0\"?>")?;
             writeln!(
                 f,
@@ -116,9 +114,7 @@ impl VtkSeries {
                 )?;
             }
             writeln!(f, "  </Collection>")?;
-            writeln!(f, "</VTKFile>")?;
-            f.flush()?;
-        }
-        std::fs::rename(tmp, self.dir.join("particles.pvd"))
+            writeln!(f, "</VTKFile>")
+        })
     }
 }

@@ -20,7 +20,8 @@ pub fn relative_error(value: Option<f64>, reference: Option<f64>) -> Option<f64>
     }
 }
 
-/// Write a text file, naming it in the error.
+/// Write a text file whole (through a temporary file), naming it in the error.
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    crate::output::write_atomically(path, |f| f.write_all(text.as_bytes()))
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
