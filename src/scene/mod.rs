@@ -309,6 +309,11 @@ pub struct Solver {
     /// Largest shift per step, as a fraction of h.
     #[serde(default = "default_max_shift")]
     pub max_shift: f64,
+    /// Lind et al.'s (2012) anti-clumping R in the shifting: a pair's share of ∇C weighted by
+    /// 1 + R (W_ij / W(Δp))⁴, so that particles closer than their spacing push apart harder
+    /// (0 = off, the default; 0.02 measured in docs/validation.md; Lind et al. use 0.2).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub anti_clumping: f64,
     /// A step whose largest relative density error exceeds this is reported as unstable. Local
     /// errors of 15–20 % occur in stable runs where particles crowd at a rear stagnation point.
     #[serde(default = "default_density_error_limit")]
@@ -334,6 +339,7 @@ impl Default for Solver {
             pressure_memory: 1.0,
             shifting: default_shifting(),
             max_shift: default_max_shift(),
+            anti_clumping: 0.0,
             density_error_limit: default_density_error_limit(),
             hydrostatic_balance: false,
         }
@@ -407,6 +413,9 @@ fn default_density_relaxation() -> f64 {
 }
 fn default_shifting() -> f64 {
     2.0
+}
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 fn default_max_shift() -> f64 {
     0.1
@@ -748,6 +757,13 @@ impl Scene {
                 format!("must be in [0, 0.5], got {}", s.max_shift),
             );
         }
+        finite("solver.anti_clumping", s.anti_clumping)?;
+        if !(0.0..=1.0).contains(&s.anti_clumping) {
+            return err(
+                "solver.anti_clumping",
+                format!("must be in [0, 1], got {}", s.anti_clumping),
+            );
+        }
         positive("solver.density_error_limit", s.density_error_limit)?;
         if s.hydrostatic_balance && d.x_boundary != XBoundary::InflowOutflow {
             return err(
@@ -1013,6 +1029,23 @@ mod tests {
         assert_eq!(s.inflow.as_ref().unwrap().u, 0.5);
         let e = scene.with_overrides(&["no.such.key=1".into()]).unwrap_err();
         assert!(e.to_string().contains("no.such.key"), "{e}");
+    }
+
+    #[test]
+    fn anti_clumping_outside_zero_to_one_is_named() {
+        let scene = Scene::load("seed-single").unwrap();
+        let s = scene
+            .with_overrides(&["solver.anti_clumping=0.02".into()])
+            .unwrap();
+        assert_eq!(s.solver.anti_clumping, 0.02);
+        assert!(s.to_toml().contains("anti_clumping = 0.02"));
+        assert!(!scene.to_toml().contains("anti_clumping"));
+        for bad in ["-0.1", "1.5", "nan"] {
+            let e = scene
+                .with_overrides(&[format!("solver.anti_clumping={bad}")])
+                .unwrap_err();
+            assert_eq!(e.key, "solver.anti_clumping", "{e}");
+        }
     }
 
     #[test]

@@ -2,7 +2,11 @@
 //!
 //! δr_i = −D_i ∇C_i, ∇C_i = Σ_j (m_j/ρ_j) ∇_i W_ij, D_i = A h_i max(|v_i|, U) Δt, with |δr_i| capped at
 //! `max_shift`·h_i; the velocity is carried to the shifted position, v_i += (δr_i · ∇) v_i.
-//! Shifting is what keeps an ISPH wake free of voids and clumps. The same loop gives the
+//! Shifting is what keeps an ISPH wake free of voids and clumps. With the anti-clumping term of
+//! Lind et al. (their R, with n = 4), each pair's share of ∇C is weighted by
+//! 1 + R (W_ij / W(Δp))⁴, Δp the pair's mean spacing h_ij / (h/d): on a lattice the weight is
+//! the same 1 + R for every nearest pair (no shift), while a pair closer than Δp pushes apart
+//! harder. The same loop gives the
 //! vorticity ω_i = ∂v/∂x − ∂u/∂y from ∇v_i = Σ_j V_j (v_j − v_i) ⊗ ∇_i W_ij.
 
 use crate::kernel::{pair_h, WendlandC2};
@@ -22,6 +26,10 @@ pub(super) struct Shifting {
     pub rho0: f64,
     /// Lower bound of the speed in D = A h |v| Δt.
     pub reference_speed: f64,
+    /// Lind et al.'s anti-clumping R (0 = none).
+    pub anti_clumping: f64,
+    /// h / d, which gives a pair's mean spacing Δp = h_ij / (h/d).
+    pub h_factor: f64,
 }
 
 /// Compute vorticity for every particle and, if the coefficient is positive, the shift of
@@ -72,10 +80,18 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
                 if r2 >= 4.0 * hij * hij {
                     continue;
                 }
-                let g = WendlandC2::grad_over_r(r2.sqrt(), hij) * volume(j);
+                let r = r2.sqrt();
+                let g = WendlandC2::grad_over_r(r, hij) * volume(j);
                 let (gx, gy) = (g * dx, g * dy);
-                cx += gx;
-                cy += gy;
+                if s.anti_clumping > 0.0 {
+                    let ratio = WendlandC2::w(r, hij) / WendlandC2::w(hij / s.h_factor, hij);
+                    let weight = 1.0 + s.anti_clumping * ratio.powi(4);
+                    cx += weight * gx;
+                    cy += weight * gy;
+                } else {
+                    cx += gx;
+                    cy += gy;
+                }
                 let (du, dv) = (uv[j][0] - ui, uv[j][1] - vi);
                 dudx += du * gx;
                 dudy += du * gy;
@@ -145,6 +161,8 @@ mod tests {
             dt: 0.01,
             rho0: 1.0,
             reference_speed: 1.0,
+            anti_clumping: 0.0,
+            h_factor: scene.particles.h_factor,
         };
         vorticity_and_shift(&mut ws, &ps, s);
         for i in 0..ps.len() {
@@ -161,5 +179,67 @@ mod tests {
                 assert!(sx.abs() < 1e-9 && sy.abs() < 1e-9);
             }
         }
+    }
+
+    /// The anti-clumping term leaves a lattice unshifted and pushes a particle that has come
+    /// within 0.6 spacings of its neighbour away from it harder than plain shifting does.
+    #[test]
+    fn anti_clumping_pushes_a_close_pair_apart_harder_and_leaves_a_lattice() {
+        let scene = Scene::load("taylor-green").unwrap();
+        let (mut ps, layout, _) = build_initial_particles(&scene);
+        let d = layout.dx;
+        let at = |ps: &Particles, x: f64, y: f64| {
+            (0..ps.len())
+                .min_by(|&a, &b| {
+                    let da = (ps.x[a] - x).hypot(ps.y[a] - y);
+                    let db = (ps.x[b] - x).hypot(ps.y[b] - y);
+                    da.total_cmp(&db)
+                })
+                .unwrap()
+        };
+        let (moved, left) = (at(&ps, 0.5, 0.5), at(&ps, 0.5 - d, 0.5));
+        let shifts = |ps: &Particles, r: f64| {
+            let mut ws = Workspace::default();
+            let h = scene.smoothing_length();
+            let mut nl = NeighbourList::default();
+            nl.build(
+                &ps.x,
+                &ps.y,
+                &ps.h,
+                h,
+                0.0,
+                layout.bounds,
+                layout.periodicity,
+            );
+            ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
+            ws.neighbours = nl;
+            ws.interaction_velocity = vec![[0.0; 2]; ps.len()];
+            let s = Shifting {
+                coefficient: 2.0,
+                max_shift: 0.5,
+                dt: 0.01,
+                rho0: scene.fluid.density,
+                reference_speed: 1.0,
+                anti_clumping: r,
+                h_factor: scene.particles.h_factor,
+            };
+            vorticity_and_shift(&mut ws, ps, s);
+            ws.shift
+        };
+        let lattice = shifts(&ps, 0.02);
+        assert!(lattice
+            .iter()
+            .all(|s| s[0].abs() < 1e-9 && s[1].abs() < 1e-9));
+        ps.x[moved] -= 0.4 * d; // 0.6 d from its left neighbour
+        let (plain, anti) = (shifts(&ps, 0.0), shifts(&ps, 0.02));
+        let away = |s: &[[f64; 4]]| s[moved][0];
+        assert!(away(&plain) > 0.0, "{:?}", plain[moved]);
+        assert!(
+            away(&anti) > 1.2 * away(&plain),
+            "{} vs {}",
+            away(&anti),
+            away(&plain)
+        );
+        assert!(anti[left][0] < plain[left][0] && anti[left][0] < 0.0);
     }
 }

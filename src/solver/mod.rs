@@ -740,6 +740,8 @@ impl Simulation {
             dt,
             rho0: self.params.rho_rest,
             reference_speed: self.params.u_ref,
+            anti_clumping: self.scene.solver.anti_clumping,
+            h_factor: self.scene.particles.h_factor,
         };
         lind2012_shifting::vorticity_and_shift(&mut self.workspace, &self.particles, s);
         // A pair shifts as one body: both members take the mean of their shifts.
