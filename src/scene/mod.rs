@@ -525,6 +525,17 @@ impl Scene {
                 Err(SceneError::new(k, format!("must be positive, got {v}")))
             }
         };
+        let within = |k: &str, v: f64, lo: f64, hi: f64| -> Result<(), SceneError> {
+            finite(k, v)?;
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(SceneError::new(
+                    k,
+                    format!("must be in [{lo}, {hi}], got {v}"),
+                ))
+            }
+        };
         if self.name.trim().is_empty() {
             return err("name", "must not be empty".into());
         }
@@ -732,38 +743,14 @@ impl Scene {
                 );
             }
         }
-        finite("solver.density_relaxation", s.density_relaxation)?;
-        if !(0.0..=1.0).contains(&s.density_relaxation) {
-            return err(
-                "solver.density_relaxation",
-                format!("must be in [0, 1], got {}", s.density_relaxation),
-            );
-        }
-        finite("solver.pressure_memory", s.pressure_memory)?;
-        if !(0.0..=1.0).contains(&s.pressure_memory) {
-            return err(
-                "solver.pressure_memory",
-                format!("must be in [0, 1], got {}", s.pressure_memory),
-            );
-        }
+        within("solver.density_relaxation", s.density_relaxation, 0.0, 1.0)?;
+        within("solver.pressure_memory", s.pressure_memory, 0.0, 1.0)?;
         finite("solver.shifting", s.shifting)?;
         if s.shifting < 0.0 {
             return err("solver.shifting", "must be ≥ 0".into());
         }
-        finite("solver.max_shift", s.max_shift)?;
-        if !(0.0..=0.5).contains(&s.max_shift) {
-            return err(
-                "solver.max_shift",
-                format!("must be in [0, 0.5], got {}", s.max_shift),
-            );
-        }
-        finite("solver.anti_clumping", s.anti_clumping)?;
-        if !(0.0..=1.0).contains(&s.anti_clumping) {
-            return err(
-                "solver.anti_clumping",
-                format!("must be in [0, 1], got {}", s.anti_clumping),
-            );
-        }
+        within("solver.max_shift", s.max_shift, 0.0, 0.5)?;
+        within("solver.anti_clumping", s.anti_clumping, 0.0, 1.0)?;
         positive("solver.density_error_limit", s.density_error_limit)?;
         if s.hydrostatic_balance && d.x_boundary != XBoundary::InflowOutflow {
             return err(

@@ -83,15 +83,15 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
                 let r = r2.sqrt();
                 let g = WendlandC2::grad_over_r(r, hij) * volume(j);
                 let (gx, gy) = (g * dx, g * dy);
-                if s.anti_clumping > 0.0 {
+                // A weight of exactly 1 leaves the plain sum bitwise as it is.
+                let weight = if s.anti_clumping > 0.0 {
                     let ratio = WendlandC2::w(r, hij) / WendlandC2::w(hij / s.h_factor, hij);
-                    let weight = 1.0 + s.anti_clumping * ratio.powi(4);
-                    cx += weight * gx;
-                    cy += weight * gy;
+                    1.0 + s.anti_clumping * ratio.powi(4)
                 } else {
-                    cx += gx;
-                    cy += gy;
-                }
+                    1.0
+                };
+                cx += weight * gx;
+                cy += weight * gy;
                 let (du, dv) = (uv[j][0] - ui, uv[j][1] - vi);
                 dudx += du * gx;
                 dudy += du * gy;
@@ -122,8 +122,28 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Layout;
     use crate::geometry::{build_initial_particles, NeighbourList};
     use crate::scene::Scene;
+
+    /// A workspace with the neighbour lists (this skin) and the pair table of the particles.
+    fn workspace_for(ps: &Particles, scene: &Scene, layout: &Layout, skin: f64) -> Workspace {
+        let mut ws = Workspace::default();
+        let mut nl = NeighbourList::default();
+        let h = scene.smoothing_length();
+        nl.build(
+            &ps.x,
+            &ps.y,
+            &ps.h,
+            h,
+            skin,
+            layout.bounds,
+            layout.periodicity,
+        );
+        ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
+        ws.neighbours = nl;
+        ws
+    }
 
     /// Solid-body rotation v = Ω × r on a lattice has vorticity 2Ω (within 4 %) away from the seam,
     /// and an unperturbed lattice is not shifted.
@@ -136,20 +156,7 @@ mod tests {
             ps.vx[i] = -omega * (ps.y[i] - 0.5);
             ps.vy[i] = omega * (ps.x[i] - 0.5);
         }
-        let mut ws = Workspace::default();
-        let h = scene.smoothing_length();
-        let mut nl = NeighbourList::default();
-        nl.build(
-            &ps.x,
-            &ps.y,
-            &ps.h,
-            h,
-            0.1 * h,
-            layout.bounds,
-            layout.periodicity,
-        );
-        ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
-        ws.neighbours = nl;
+        let mut ws = workspace_for(&ps, &scene, &layout, 0.1 * scene.smoothing_length());
         crate::boundary::adami2012_walls::interaction_velocities(
             &ps,
             &ws.pairs,
@@ -199,20 +206,7 @@ mod tests {
         };
         let (moved, left) = (at(&ps, 0.5, 0.5), at(&ps, 0.5 - d, 0.5));
         let shifts = |ps: &Particles, r: f64| {
-            let mut ws = Workspace::default();
-            let h = scene.smoothing_length();
-            let mut nl = NeighbourList::default();
-            nl.build(
-                &ps.x,
-                &ps.y,
-                &ps.h,
-                h,
-                0.0,
-                layout.bounds,
-                layout.periodicity,
-            );
-            ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
-            ws.neighbours = nl;
+            let mut ws = workspace_for(ps, &scene, &layout, 0.0);
             ws.interaction_velocity = vec![[0.0; 2]; ps.len()];
             let s = Shifting {
                 coefficient: 2.0,
