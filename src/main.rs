@@ -298,9 +298,7 @@ fn run_study(study: Study) -> Result<(), String> {
                 .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
             let results = stability::run(size, &cases, &log)?;
             stability::write_csv(&results, &out.join("stability.csv"))?;
-            let table = stability::markdown(&results);
-            std::fs::write(out.join("stability.md"), &table)
-                .map_err(|e| format!("cannot write {}: {e}", out.join("stability.md").display()))?;
+            let table = stability::write_markdown(&results, &out.join("stability.md"))?;
             print!("{table}");
             log(&format!("wrote {}/stability.csv and .md", out.display()));
             let failed: Vec<_> = results

@@ -200,36 +200,43 @@ pub fn markdown(results: &[CaseResult]) -> String {
 
 /// The suite as CSV: case,group,passed,expectation,note,figures,wall_seconds.
 pub fn write_csv(results: &[CaseResult], path: &std::path::Path) -> Result<(), String> {
-    let fail = |e: csv::Error| format!("cannot write {}: {e}", path.display());
-    let mut w = csv::Writer::from_path(path).map_err(fail)?;
-    w.write_record([
-        "case",
-        "group",
-        "passed",
-        "expectation",
-        "note",
-        "figures",
-        "wall_seconds",
-    ])
-    .map_err(fail)?;
-    for r in results {
-        let (note, figures) = match &r.outcome {
-            Ok(o) => (o.note.clone(), figures_text(o)),
-            Err(e) => (format!("error: {e}"), String::new()),
-        };
+    // Whole or not at all: a study that fails while writing leaves the previous table.
+    crate::output::write_atomically(path, |out| {
+        let mut w = csv::Writer::from_writer(out);
         w.write_record([
-            r.name.clone(),
-            r.group.clone(),
-            r.passed().to_string(),
-            r.expectation.clone(),
-            note,
-            figures,
-            format!("{:.2}", r.wall_seconds),
-        ])
-        .map_err(fail)?;
-    }
-    w.flush()
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+            "case",
+            "group",
+            "passed",
+            "expectation",
+            "note",
+            "figures",
+            "wall_seconds",
+        ])?;
+        for r in results {
+            let (note, figures) = match &r.outcome {
+                Ok(o) => (o.note.clone(), figures_text(o)),
+                Err(e) => (format!("error: {e}"), String::new()),
+            };
+            w.write_record([
+                r.name.clone(),
+                r.group.clone(),
+                r.passed().to_string(),
+                r.expectation.clone(),
+                note,
+                figures,
+                format!("{:.2}", r.wall_seconds),
+            ])?;
+        }
+        w.flush()
+    })
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Write the markdown table `markdown` made, whole (through a temporary file).
+pub fn write_markdown(results: &[CaseResult], path: &std::path::Path) -> Result<String, String> {
+    let table = markdown(results);
+    super::write_text(path, &table)?;
+    Ok(table)
 }
 
 // ---- scenes ---------------------------------------------------------------------------------
