@@ -270,7 +270,15 @@ fn gmres(
     zero_pressure.clear();
     zero_pressure.resize(n, 0.0);
     let x0 = std::mem::replace(&mut ws.p, std::mem::take(zero_pressure));
-    evaluate(ws, ps, constants);
+    if body == [0.0; 2] {
+        // No pressure and no body force for the walls to extrapolate: no pressure acceleration.
+        ws.ap.clear();
+        ws.ap.resize(n, [0.0; 2]);
+        predict_velocities(ws, ps, dt);
+        predict_density(ws, ps, dt, rho_rest);
+    } else {
+        evaluate(ws, ps, constants);
+    }
     copy_into(rhs, &ws.residual);
     if closed {
         // A closed box cannot change its volume: only the zero-mean part of the residual can
