@@ -8,7 +8,8 @@
 //! particle's list is in a fixed order (row of cells by row, cells left to right, particle
 //! index within a cell), so sums over it do not depend on the thread count.
 
-use super::Periodicity;
+use super::pairs::ROWS_PER_CHUNK;
+use super::{Pair, PairTable, Periodicity};
 use rayon::prelude::*;
 
 /// Axis-aligned box that the cell grid covers.
@@ -66,6 +67,58 @@ impl NeighbourList {
         bounds: GridBounds,
         periodicity: Periodicity,
     ) {
+        let blocks = self.grid(x, y, h, h_max, skin, bounds, periodicity);
+        self.scan(x, y, h, blocks, None);
+    }
+
+    /// [`Self::build`], and the pair table of the same positions filled in the same scan: the
+    /// pairs within the bare support h_i + h_j, in list order, with their kernel values.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build_with_pairs(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        h_max: f64,
+        skin: f64,
+        bounds: GridBounds,
+        periodicity: Periodicity,
+        pairs: &mut PairTable,
+    ) {
+        let blocks = self.grid(x, y, h, h_max, skin, bounds, periodicity);
+        self.scan(x, y, h, blocks, Some(pairs));
+    }
+
+    /// Only the particles' order by cell, as [`Self::build`] would lay out its grid (see
+    /// [`Self::cell_order`]), without the lists.
+    #[allow(clippy::too_many_arguments)]
+    pub fn order_by_cell(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        h_max: f64,
+        skin: f64,
+        bounds: GridBounds,
+        periodicity: Periodicity,
+    ) -> &[u32] {
+        self.grid(x, y, h, h_max, skin, bounds, periodicity);
+        &self.cell_particles
+    }
+
+    /// The cell grid of a build; true if the particles scan blocks of small cells, false if
+    /// they fall back to 3 × 3 cells of the widest reach.
+    #[allow(clippy::too_many_arguments)]
+    fn grid(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        h_max: f64,
+        skin: f64,
+        bounds: GridBounds,
+        periodicity: Periodicity,
+    ) -> bool {
         self.skin = skin;
         let h_min = h.iter().copied().fold(h_max, f64::min);
         let widest = 2.0 * h_max + skin;
@@ -92,6 +145,23 @@ impl NeighbourList {
         } else {
             self.build_cells(x, y, widest, bounds, periodicity);
         }
+        blocks
+    }
+
+    /// Fill the lists (and the pair table, if given) from the grid, one chunk of particles per
+    /// task.
+    fn scan(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        blocks: bool,
+        pairs: Option<&mut PairTable>,
+    ) {
+        let skin = self.skin;
+        let mut unused = PairTable::default();
+        let want_pairs = pairs.is_some();
+        let table = pairs.unwrap_or(&mut unused);
         if self.stride == 0 {
             self.stride = 32;
         }
@@ -102,41 +172,59 @@ impl NeighbourList {
             let mut index = std::mem::take(&mut self.index);
             count.resize(n, [0; 2]);
             index.resize(n * stride, 0);
+            let (chunks, rows) = table.chunks_for(n);
             let grid = &*self;
             index
-                .par_chunks_mut(stride)
-                .zip(count.par_iter_mut())
+                .par_chunks_mut(stride * ROWS_PER_CHUNK)
+                .zip(count.par_chunks_mut(ROWS_PER_CHUNK))
+                .zip(rows.par_chunks_mut(ROWS_PER_CHUNK))
+                .zip(chunks.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (slots, c))| {
-                    let (xi, yi, hi) = (x[i], y[i], h[i]);
-                    let (mut k, mut bare) = (0usize, 0u32);
-                    let mut visit = |j: usize, dx: f64, dy: f64, hj: f64| {
-                        let support = hi + hj;
-                        let reach = support + skin;
-                        let r2 = dx * dx + dy * dy;
-                        if r2 < reach * reach {
-                            if k < stride {
-                                slots[k] = j as u32;
+                .for_each(|(c, (((slots, counts), rows), chunk))| {
+                    chunk.clear();
+                    let rows_here = counts.iter_mut().zip(rows.iter_mut());
+                    for (l, (count, row)) in rows_here.enumerate() {
+                        let i = c * ROWS_PER_CHUNK + l;
+                        let slots = &mut slots[l * stride..(l + 1) * stride];
+                        let (xi, yi, hi) = (x[i], y[i], h[i]);
+                        let (mut k, mut bare) = (0usize, 0u32);
+                        let first = chunk.len() as u32;
+                        let mut visit = |j: usize, dx: f64, dy: f64, hj: f64| {
+                            let support = hi + hj;
+                            let reach = support + skin;
+                            let r2 = dx * dx + dy * dy;
+                            if r2 < reach * reach {
+                                if k < stride {
+                                    slots[k] = j as u32;
+                                }
+                                k += 1;
+                                if r2 < support * support {
+                                    bare += 1;
+                                    if want_pairs {
+                                        // h_ij = (h_i + h_j) / 2, bitwise `kernel::pair_h`.
+                                        chunk.push(Pair::new(j as u32, dx, dy, r2, 0.5 * support));
+                                    }
+                                }
                             }
-                            k += 1;
-                            bare += u32::from(r2 < support * support);
+                        };
+                        if blocks {
+                            grid.for_each_in_reach(xi, yi, hi + skin, &mut visit);
+                        } else {
+                            let per = grid.periodicity;
+                            grid.for_each_candidate(xi, yi, |j| {
+                                let (dx, dy) = per.delta(xi, yi, x[j], y[j]);
+                                visit(j, dx, dy, h[j])
+                            });
                         }
-                    };
-                    if blocks {
-                        grid.for_each_in_reach(xi, yi, hi + skin, &mut visit);
-                    } else {
-                        let per = grid.periodicity;
-                        grid.for_each_candidate(xi, yi, |j| {
-                            let (dx, dy) = per.delta(xi, yi, x[j], y[j]);
-                            visit(j, dx, dy, h[j])
-                        });
+                        *count = [k as u32, bare];
+                        *row = [first, chunk.len() as u32];
                     }
-                    *c = [k as u32, bare];
                 });
             self.counts = count;
             self.index = index;
             let most = self.counts.iter().map(|c| c[0]).max().unwrap_or(0) as usize;
             if most <= self.stride {
+                table.filled();
                 return;
             }
             // Too many neighbours for the stride: grow it and fill again.

@@ -1,11 +1,10 @@
 //! Interacting pairs at the step's start: for every particle i, each neighbour j within the
 //! pair's kernel support 2h_ij, with r_ij = x_i − x_j, W_ij and (1/r) dW/dr. Computed once per
-//! step; the K density iterations, the wall boundary and the viscosity all reuse it, so the
-//! inner loops are sums of products without square roots or periodic wrapping.
+//! step, by the neighbour search as it scans; the K density iterations, the wall boundary and
+//! the viscosity all reuse it, so the inner loops are sums of products without square roots or
+//! periodic wrapping.
 
-use super::NeighbourList;
-use crate::kernel::{pair_h, WendlandC2};
-use rayon::prelude::*;
+use crate::kernel::WendlandC2;
 
 /// One interacting pair (i, j) seen from i, in 20 bytes (48 in f64 with the operator's
 /// coefficient): the step streams through the table a dozen times, and at 120,000 particles it
@@ -46,75 +45,65 @@ impl Pair {
     }
 }
 
-/// The pairs of every particle, row after row without gaps (compressed rows): the loops over
-/// pairs stream through memory, and a strided layout's unused tails — up to half the table where
-/// particle sizes mix and one row is much longer than the mean — cost no memory traffic.
+impl Pair {
+    /// The pair (i, j) at separation r_ij = (dx, dy), r² = dx² + dy² < 4 h_ij², with its
+    /// kernel values.
+    #[inline(always)]
+    pub(super) fn new(j: u32, dx: f64, dy: f64, r2: f64, hij: f64) -> Pair {
+        let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
+        Pair {
+            j,
+            dx: dx as f32,
+            dy: dy as f32,
+            w: w as f32,
+            g: g as f32,
+        }
+    }
+}
+
+/// Particles per chunk of the table: the neighbour search fills one chunk per task.
+pub(super) const ROWS_PER_CHUNK: usize = 256;
+
+/// The pairs of every particle, row after row without gaps, in chunks of [`ROWS_PER_CHUNK`]
+/// consecutive particles: the loops over pairs stream through memory, and a strided layout's
+/// unused tails — up to half the table where particle sizes mix and one row is much longer
+/// than the mean — cost no memory traffic. The neighbour search writes each chunk as it scans
+/// (`NeighbourList::build_with_pairs`), so the rows need no second pass over the lists to be
+/// counted, filtered and laid out.
 #[derive(Debug, Clone, Default)]
 pub struct PairTable {
-    /// Row i is `pairs[start[i]..start[i + 1]]`.
-    start: Vec<usize>,
-    pairs: Vec<Pair>,
+    chunks: Vec<Vec<Pair>>,
+    /// Row i is `chunks[i / ROWS_PER_CHUNK][rows[i][0]..rows[i][1]]`.
+    rows: Vec<[u32; 2]>,
+    len: usize,
 }
 
 impl PairTable {
-    /// Fill from the neighbour lists, built at the same positions (x, y) with smoothing lengths
-    /// h: the lists' counts within the bare support lay the rows out, then the rows are filled
-    /// in parallel, in list order.
-    pub fn build(&mut self, list: &NeighbourList, x: &[f64], y: &[f64], h: &[f64]) {
-        let n = x.len();
-        let per = list.periodicity();
-        // The same test as the list's support count (2h_ij = h_i + h_j, so 4h_ij² is the same
-        // float as (h_i + h_j)²): the rows come out exactly as long as laid out.
-        let within = |i: usize, j: usize| -> Option<(f64, f64, f64, f64)> {
-            let (dx, dy) = per.delta(x[i], y[i], x[j], y[j]);
-            let hij = pair_h(h[i], h[j]);
-            let r2 = dx * dx + dy * dy;
-            (r2 < 4.0 * hij * hij).then_some((dx, dy, r2, hij))
-        };
-        self.start.clear();
-        self.start.reserve(n + 1);
-        let mut at = 0usize;
-        self.start.push(0);
-        for i in 0..n {
-            at += list.support_count(i) as usize;
-            self.start.push(at);
-        }
-        self.pairs.resize(at, Pair::default());
-        rows_mut(&self.start, &mut self.pairs)
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(i, row)| {
-                let mut k = 0;
-                for &j in list.of(i) {
-                    if let Some((dx, dy, r2, hij)) = within(i, j as usize) {
-                        let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
-                        row[k] = Pair {
-                            j,
-                            dx: dx as f32,
-                            dy: dy as f32,
-                            w: w as f32,
-                            g: g as f32,
-                        };
-                        k += 1;
-                    }
-                }
-                debug_assert_eq!(
-                    k,
-                    row.len(),
-                    "row {i} differs from the list's support count"
-                );
-            });
+    /// Sized for n particles, for the search to fill: the chunks (emptied) and the row bounds.
+    pub(super) fn chunks_for(&mut self, n: usize) -> (&mut [Vec<Pair>], &mut [[u32; 2]]) {
+        self.chunks
+            .resize_with(n.div_ceil(ROWS_PER_CHUNK), Vec::new);
+        self.chunks.truncate(n.div_ceil(ROWS_PER_CHUNK));
+        self.rows.clear();
+        self.rows.resize(n, [0; 2]);
+        (&mut self.chunks, &mut self.rows)
+    }
+
+    /// After the search filled the chunks.
+    pub(super) fn filled(&mut self) {
+        self.len = self.chunks.iter().map(Vec::len).sum();
     }
 
     /// The pairs of particle i (i itself included, with r = 0).
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[Pair] {
-        &self.pairs[self.start[i]..self.start[i + 1]]
+        let [s, e] = self.rows[i];
+        &self.chunks[i / ROWS_PER_CHUNK][s as usize..e as usize]
     }
 
     /// Number of interacting pairs (self pairs included).
     pub fn len(&self) -> usize {
-        self.pairs.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {

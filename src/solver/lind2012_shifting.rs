@@ -40,20 +40,24 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
         interaction_velocity: uv,
         shift,
         vorticity,
+        volume,
         ..
     } = ws;
     let per = neighbours.periodicity();
     let n = ps.len();
     shift.resize(n, [0.0; 4]);
     vorticity.resize(n, 0.0);
-    let volume = |j: usize| {
+    // V_j = m_j / ρ_j, once per particle rather than once per pair (boundary particles: ρ0).
+    volume.resize(n, 0.0);
+    volume.par_iter_mut().enumerate().for_each(|(j, v)| {
         let rho = if ps.kind[j] == Kind::Fluid {
             ps.rho[j]
         } else {
             s.rho0
         };
-        ps.mass[j] / rho
-    };
+        *v = ps.mass[j] / rho;
+    });
+    let volume: &[f64] = volume;
     shift
         .par_iter_mut()
         .zip(vorticity.par_iter_mut())
@@ -81,7 +85,7 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
                     continue;
                 }
                 let r = r2.sqrt();
-                let g = WendlandC2::grad_over_r(r, hij) * volume(j);
+                let g = WendlandC2::grad_over_r(r, hij) * volume[j];
                 let (gx, gy) = (g * dx, g * dy);
                 // A weight of exactly 1 leaves the plain sum bitwise as it is.
                 let weight = if s.anti_clumping > 0.0 {
@@ -131,7 +135,7 @@ mod tests {
         let mut ws = Workspace::default();
         let mut nl = NeighbourList::default();
         let h = scene.smoothing_length();
-        nl.build(
+        nl.build_with_pairs(
             &ps.x,
             &ps.y,
             &ps.h,
@@ -139,8 +143,8 @@ mod tests {
             skin,
             layout.bounds,
             layout.periodicity,
+            &mut ws.pairs,
         );
-        ws.pairs.build(&nl, &ps.x, &ps.y, &ps.h);
         ws.neighbours = nl;
         ws
     }

@@ -155,6 +155,8 @@ pub(crate) struct Workspace {
     /// Shift (dx, dy) and velocity correction (du, dv) of each particle.
     pub shift: Vec<[f64; 4]>,
     pub vorticity: Vec<f64>,
+    /// Volume m/ρ of each particle, for the shifting's gradients.
+    pub volume: Vec<f64>,
     /// Members of each split/merge pair (index pairs), found at the rigid-motion stage.
     pub pair_members: Vec<[u32; 2]>,
 }
@@ -168,7 +170,6 @@ pub struct State {
     pub frame_acceleration: [f64; 2],
     pub totals: RunTotals,
     pub last_force: Force,
-    pub last_max_acceleration: f64,
 }
 
 /// A 2D incompressible SPH simulation of one scene.
@@ -189,7 +190,6 @@ pub struct Simulation {
     frame_acceleration: [f64; 2],
     totals: RunTotals,
     last_force: Force,
-    last_max_acceleration: f64,
     stage_times: StageTimes,
     workspace: Workspace,
 }
@@ -293,7 +293,6 @@ impl Simulation {
             regions: Regions::from_scene(scene),
             particles,
             last_force: Force::default(),
-            last_max_acceleration: 0.0,
             stage_times: StageTimes::default(),
             workspace: Workspace::default(),
             scene: scene.clone(),
@@ -440,31 +439,39 @@ impl Simulation {
         let vmax = self.max_speed();
         let shift = self.scene.solver.max_shift * self.params.h_max;
         let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
-        let build = |sim: &mut Simulation| {
-            let ps = &sim.particles;
-            sim.workspace.neighbours.build(
-                &ps.x,
-                &ps.y,
-                &ps.h,
-                sim.params.h_max,
-                skin,
-                sim.layout.bounds,
-                sim.periodicity,
-            );
-        };
-        build(self);
         let mut reordered = None;
         if self.totals.steps % SORT_INTERVAL == 0 {
             // Reorder by cell for memory locality; the order is a function of the positions
             // alone, so a restored state replays bitwise.
-            let order = self.workspace.neighbours.cell_order().to_vec();
+            let ps = &self.particles;
+            let order = self
+                .workspace
+                .neighbours
+                .order_by_cell(
+                    &ps.x,
+                    &ps.y,
+                    &ps.h,
+                    self.params.h_max,
+                    skin,
+                    self.layout.bounds,
+                    self.periodicity,
+                )
+                .to_vec();
             self.particles.permute(&order);
-            build(self);
             reordered = Some(order);
         }
-        let ws = &mut self.workspace;
         let ps = &self.particles;
-        ws.pairs.build(&ws.neighbours, &ps.x, &ps.y, &ps.h);
+        let ws = &mut self.workspace;
+        ws.neighbours.build_with_pairs(
+            &ps.x,
+            &ps.y,
+            &ps.h,
+            self.params.h_max,
+            skin,
+            self.layout.bounds,
+            self.periodicity,
+            &mut ws.pairs,
+        );
         reordered
     }
 
@@ -682,15 +689,11 @@ impl Simulation {
             &mut ps.y[..],
             &mut ps.p[..],
         );
-        // The largest acceleration: a maximum, so the same whatever the order.
-        let max_accel = fields
+        fields
             .into_par_iter()
             .enumerate()
-            .map(|(i, (vx, vy, rho, apx, apy, x, y, p))| {
-                let mut accel = 0.0f64;
+            .for_each(|(i, (vx, vy, rho, apx, apy, x, y, p))| {
                 if kind[i] == Kind::Fluid {
-                    let (ax, ay) = ((ws.vxs[i] - *vx) / dt, (ws.vys[i] - *vy) / dt);
-                    accel = ax.hypot(ay);
                     *vx = ws.vxs[i];
                     *vy = ws.vys[i];
                     *rho = ws.rho_star[i];
@@ -702,10 +705,7 @@ impl Simulation {
                     *y = ws.ys[i];
                 }
                 *p = ws.p[i];
-                accel
-            })
-            .reduce(|| 0.0, f64::max);
-        self.last_max_acceleration = max_accel;
+            });
         let force = match &self.scene.cylinder {
             Some(c) => cylinder_force(
                 ps,
@@ -728,12 +728,16 @@ impl Simulation {
     /// Vorticity for every particle, then the shifting of the fluid (Lind et al. 2012).
     fn shift_particles(&mut self, dt: f64) {
         // The gradients use the end-of-step velocities.
-        for i in 0..self.particles.len() {
-            if self.particles.kind[i] != Kind::Wall {
-                self.workspace.interaction_velocity[i] =
-                    [self.particles.vx[i], self.particles.vy[i]];
-            }
-        }
+        let ps = &self.particles;
+        self.workspace
+            .interaction_velocity
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| {
+                if ps.kind[i] != Kind::Wall {
+                    *v = [ps.vx[i], ps.vy[i]];
+                }
+            });
         let s = lind2012_shifting::Shifting {
             coefficient: self.scene.solver.shifting,
             max_shift: self.scene.solver.max_shift,
@@ -752,19 +756,29 @@ impl Simulation {
             shift[a] = mean;
             shift[b] = mean;
         }
-        let ps = &mut self.particles;
         let ws = &self.workspace;
-        for i in 0..ps.len() {
-            ps.vorticity[i] = ws.vorticity[i];
-            if ps.kind[i] == Kind::Fluid && s.coefficient > 0.0 {
-                let [sx, sy, du, dv] = ws.shift[i];
-                let (x, y) = self.periodicity.wrap(ps.x[i] + sx, ps.y[i] + sy);
-                ps.x[i] = x;
-                ps.y[i] = y;
-                ps.vx[i] += du;
-                ps.vy[i] += dv;
-            }
-        }
+        let per = self.periodicity;
+        let shifting = s.coefficient > 0.0;
+        let ps = &mut self.particles;
+        let kind = &ps.kind;
+        (
+            &mut ps.x[..],
+            &mut ps.y[..],
+            &mut ps.vx[..],
+            &mut ps.vy[..],
+            &mut ps.vorticity[..],
+        )
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (x, y, vx, vy, vorticity))| {
+                *vorticity = ws.vorticity[i];
+                if kind[i] == Kind::Fluid && shifting {
+                    let [sx, sy, du, dv] = ws.shift[i];
+                    (*x, *y) = per.wrap(*x + sx, *y + sy);
+                    *vx += du;
+                    *vy += dv;
+                }
+            });
     }
 
     fn exchange_open_boundaries(&mut self) -> StripExchange {
@@ -857,7 +871,6 @@ impl Simulation {
             frame_acceleration: self.frame_acceleration,
             totals: self.totals,
             last_force: self.last_force,
-            last_max_acceleration: self.last_max_acceleration,
         }
     }
 
@@ -869,7 +882,6 @@ impl Simulation {
         self.frame_acceleration = state.frame_acceleration;
         self.totals = state.totals;
         self.last_force = state.last_force;
-        self.last_max_acceleration = state.last_max_acceleration;
         // Scratch memory only: every step rebuilds what it needs from the state.
         self.workspace = Workspace::default();
     }
