@@ -586,6 +586,29 @@ mod tests {
         check_sizes_against_brute_force(period_x, period_y, 2 * n, regions);
     }
 
+    /// The pair row of particle i: the list's entries within the bare support, in list order,
+    /// with the minimum-image separation and the kernel at h_ij, each computed on its own.
+    fn expected_pairs(
+        list: &NeighbourList,
+        x: &[f64],
+        y: &[f64],
+        h: &[f64],
+        i: usize,
+    ) -> Vec<Pair> {
+        let p = list.periodicity();
+        list.of(i)
+            .iter()
+            .filter_map(|&j| {
+                let j_ = j as usize;
+                let (dx, dy) = p.delta(x[i], y[i], x[j_], y[j_]);
+                let r2 = dx * dx + dy * dy;
+                let support = h[i] + h[j_];
+                let hij = crate::kernel::pair_h(h[i], h[j_]);
+                (r2 < support * support).then(|| Pair::new(j, dx, dy, r2, hij))
+            })
+            .collect()
+    }
+
     fn check_sizes_against_brute_force(
         period_x: f64,
         period_y: f64,
@@ -612,14 +635,20 @@ mod tests {
             y_min: 0.0,
             y_max: hgt,
         };
-        list.build(&x, &y, &h, h_max, skin, b, p);
+        let mut pairs = PairTable::default();
+        list.build_with_pairs(&x, &y, &h, h_max, skin, b, p, &mut pairs);
+        let mut total = 0;
         for i in 0..n {
             let mut got: Vec<u32> = list.of(i).to_vec();
             got.sort();
             assert_eq!(got, brute_force(&x, &y, &h, p, i, skin), "particle {i}");
             let bare = brute_force(&x, &y, &h, p, i, 0.0).len();
             assert_eq!(list.support_count(i) as usize, bare, "particle {i}");
+            let want = expected_pairs(&list, &x, &y, &h, i);
+            assert_eq!(pairs.of(i), &want[..], "pairs of particle {i}");
+            total += want.len();
         }
+        assert_eq!(pairs.len(), total);
     }
 
     /// The lists of a whole multi-resolution scene (walls, strips, two sizes, buffer pairs),
@@ -688,9 +717,15 @@ mod tests {
             y_min: 0.0,
             y_max: 0.7,
         };
-        list.build(&x, &y, &h, 0.2, 0.0, b, p);
+        let mut pairs = PairTable::default();
+        list.build_with_pairs(&x, &y, &h, 0.2, 0.0, b, p, &mut pairs);
         let mut l0 = list.of(0).to_vec();
         l0.sort();
         assert_eq!(l0, vec![0, 1, 2]);
+        // The fallback scan (3 × 3 cells, an image per candidate) fills the pairs too.
+        for i in 0..3 {
+            assert_eq!(pairs.of(i), &expected_pairs(&list, &x, &y, &h, i)[..]);
+        }
+        assert_eq!(pairs.len(), 9);
     }
 }
