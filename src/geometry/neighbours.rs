@@ -6,7 +6,9 @@
 //! scans only the cells its reach can touch (see [`NeighbourList::build`]). Lists are stored
 //! with a fixed stride per particle so that they can be filled in parallel without locks; each
 //! particle's list is in a fixed order (row of cells by row, cells left to right, particle
-//! index within a cell), so sums over it do not depend on the thread count.
+//! index within a cell), so sums over it do not depend on the thread count. The same scan fills
+//! the step's pair table ([`NeighbourList::build_with_pairs`]): the pairs within the bare
+//! support, with their kernel values, from the separations the scan computes anyway.
 
 use super::pairs::ROWS_PER_CHUNK;
 use super::{Pair, PairTable, Periodicity};

@@ -20,6 +20,20 @@ pub struct Pair {
 }
 
 impl Pair {
+    /// The pair (i, j) at separation r_ij = (dx, dy), r² = dx² + dy² < 4 h_ij², with its
+    /// kernel values.
+    #[inline(always)]
+    pub(super) fn new(j: u32, dx: f64, dy: f64, r2: f64, hij: f64) -> Pair {
+        let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
+        Pair {
+            j,
+            dx: dx as f32,
+            dy: dy as f32,
+            w: w as f32,
+            g: g as f32,
+        }
+    }
+
     /// x_i − x_j (minimum image).
     #[inline(always)]
     pub fn dx(&self) -> f64 {
@@ -42,22 +56,6 @@ impl Pair {
     #[inline(always)]
     pub fn g(&self) -> f64 {
         self.g as f64
-    }
-}
-
-impl Pair {
-    /// The pair (i, j) at separation r_ij = (dx, dy), r² = dx² + dy² < 4 h_ij², with its
-    /// kernel values.
-    #[inline(always)]
-    pub(super) fn new(j: u32, dx: f64, dy: f64, r2: f64, hij: f64) -> Pair {
-        let (w, g) = WendlandC2::w_and_grad_over_r(r2.sqrt(), hij);
-        Pair {
-            j,
-            dx: dx as f32,
-            dy: dy as f32,
-            w: w as f32,
-            g: g as f32,
-        }
     }
 }
 
