@@ -65,3 +65,48 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
         })
     })
 }
+
+/// Measure each (scene, threads) configuration `rounds` times, the configurations alternated
+/// round after round, and keep each one's fastest round: on a shared machine the noise is in
+/// the slow rounds, and alternating exposes every configuration to the same minutes.
+pub fn fastest_of(
+    configs: &[(&Scene, usize)],
+    steps: usize,
+    rounds: usize,
+) -> Result<Vec<BenchRow>, SimError> {
+    let mut best: Vec<Option<BenchRow>> = vec![None; configs.len()];
+    for _ in 0..rounds.max(1) {
+        for (&(scene, threads), slot) in configs.iter().zip(best.iter_mut()) {
+            let r = measure(scene, threads, steps)?;
+            let faster = match slot {
+                None => true,
+                Some(b) => r.seconds_per_step < b.seconds_per_step,
+            };
+            if faster {
+                *slot = Some(r);
+            }
+        }
+    }
+    Ok(best.into_iter().flatten().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One row per configuration, in the configurations' order, each the fastest of its rounds.
+    #[test]
+    fn fastest_of_keeps_one_row_per_configuration_in_order() {
+        let scene = Scene::load("taylor-green")
+            .and_then(|s| s.with_overrides(&["particles.spacing=0.05".into()]))
+            .unwrap();
+        let rows = fastest_of(&[(&scene, 2), (&scene, 1)], 1, 2).unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!((rows[0].threads, rows[1].threads), (2, 1));
+        for r in &rows {
+            assert_eq!(r.scene, "taylor-green");
+            assert_eq!(r.steps, 1);
+            assert!(r.seconds_per_step > 0.0 && r.particles > 0);
+        }
+    }
+}

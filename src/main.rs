@@ -316,10 +316,22 @@ fn run_study(study: Study) -> Result<(), String> {
 }
 
 fn bench(steps: usize) -> Result<(), String> {
+    // Each figure is the fastest of this many rounds (`karman::bench::fastest_of`).
+    const ROUNDS: usize = 3;
     if steps == 0 {
         return Err("--steps must be at least 1".into());
     }
     let base = Scene::load("seed-single").map_err(|e| e.to_string())?;
+    let sized = [0.2, 0.141, 0.1]
+        .map(|spacing| base.with_overrides(&[format!("particles.spacing={spacing}")]))
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    let configs: Vec<(&Scene, usize)> = sized
+        .iter()
+        .flat_map(|scene| [(scene, 1), (scene, 2)])
+        .collect();
+    println!("seed-single at three particle sizes, best of {ROUNDS} alternated rounds:");
     println!(
         "{:>8} {:>7} {:>9} {:>6} {:>9} {:>14} {:>16} {:>10}",
         "spacing",
@@ -331,26 +343,19 @@ fn bench(steps: usize) -> Result<(), String> {
         "interactions/s",
         "s/step"
     );
-    let mut rows = Vec::new();
-    for spacing in [0.2, 0.141, 0.1] {
-        let scene = base
-            .with_overrides(&[format!("particles.spacing={spacing}")])
-            .map_err(|e| e.to_string())?;
-        for threads in [1, 2] {
-            let r = karman::bench::measure(&scene, threads, steps).map_err(|e| e.to_string())?;
-            println!(
-                "{:>8} {:>7} {:>9} {:>6} {:>9.2} {:>16.3e} {:>16.3e} {:>10.4}",
-                r.spacing,
-                r.threads,
-                r.particles,
-                r.steps,
-                r.wall_seconds,
-                r.particle_steps_per_second,
-                r.interactions_per_second,
-                r.seconds_per_step
-            );
-            rows.push(r);
-        }
+    let rows = karman::bench::fastest_of(&configs, steps, ROUNDS).map_err(|e| e.to_string())?;
+    for r in &rows {
+        println!(
+            "{:>8} {:>7} {:>9} {:>6} {:>9.2} {:>16.3e} {:>16.3e} {:>10.4}",
+            r.spacing,
+            r.threads,
+            r.particles,
+            r.steps,
+            r.wall_seconds,
+            r.particle_steps_per_second,
+            r.interactions_per_second,
+            r.seconds_per_step
+        );
     }
     let two: Vec<_> = rows.iter().filter(|r| r.threads == 2).collect();
     if let (Some(small), Some(large)) = (two.first(), two.last()) {
@@ -381,7 +386,7 @@ fn bench(steps: usize) -> Result<(), String> {
     // Multi-resolution against fine only, both started in the free stream (inflow everywhere,
     // no ramp) so that particles cross the buffer from the first step.
     println!(
-        "\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream, best of 3 alternated rounds:"
+        "\nseed (multi-resolution) vs seed-single, 2 threads, started in the free stream, best of {ROUNDS} alternated rounds:"
     );
     println!(
         "{:>12} {:>9} {:>15} {:>6} {:>9} {:>10} {:>16} {:>12} {:>20}",
@@ -395,8 +400,6 @@ fn bench(steps: usize) -> Result<(), String> {
         "split/merge",
         "projected to t_end s"
     );
-    // Alternate the two scenes three times and keep each one's fastest round: on a shared
-    // machine the noise is in the slow rounds.
     let scenes = ["seed", "seed-single"]
         .map(|name| {
             Scene::load(name).and_then(|s| {
@@ -409,21 +412,10 @@ fn bench(steps: usize) -> Result<(), String> {
         .into_iter()
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| e.to_string())?;
-    let mut best: Vec<Option<karman::bench::BenchRow>> = vec![None, None];
-    for _round in 0..3 {
-        for (scene, slot) in scenes.iter().zip(best.iter_mut()) {
-            let r = karman::bench::measure(scene, 2, steps).map_err(|e| e.to_string())?;
-            let faster = match slot {
-                None => true,
-                Some(b) => r.seconds_per_step < b.seconds_per_step,
-            };
-            if faster {
-                *slot = Some(r);
-            }
-        }
-    }
+    let configs: Vec<(&Scene, usize)> = scenes.iter().map(|scene| (scene, 2)).collect();
+    let best = karman::bench::fastest_of(&configs, steps, ROUNDS).map_err(|e| e.to_string())?;
     let mut pair = Vec::new();
-    for (scene, r) in scenes.iter().zip(best.into_iter().flatten()) {
+    for (scene, r) in scenes.iter().zip(best) {
         let projected = r.seconds_per_step * scene.time.t_end / scene.time.dt_max;
         println!(
             "{:>12} {:>9} {:>15.2} {:>6} {:>9.2} {:>10.4} {:>16.3e} {:>11.1}% {:>20.0}",
