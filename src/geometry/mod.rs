@@ -6,6 +6,6 @@ mod pairs;
 mod periodic;
 
 pub use layout::{build_initial_particles, Layout};
-pub use neighbours::{GridBounds, NeighbourList};
+pub use neighbours::{GridBounds, NeighbourList, SearchGrid};
 pub use pairs::{rows_mut, Pair, PairTable};
 pub use periodic::Periodicity;

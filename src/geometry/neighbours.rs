@@ -7,7 +7,7 @@
 //! with a fixed stride per particle so that they can be filled in parallel without locks; each
 //! particle's list is in a fixed order (row of cells by row, cells left to right, particle
 //! index within a cell), so sums over it do not depend on the thread count. The same scan fills
-//! the step's pair table ([`NeighbourList::build_with_pairs`]): the pairs within the bare
+//! the step's pair table ([`NeighbourList::build`]): the pairs within the bare
 //! support, with their kernel values, from the separations the scan computes anyway.
 
 use super::pairs::ROWS_PER_CHUNK;
@@ -49,78 +49,56 @@ pub struct NeighbourList {
     skin: f64,
 }
 
+/// What a search needs besides the positions and smoothing lengths: the largest smoothing
+/// length present, the skin added to every pair's support, the box the grid covers and its
+/// periodic axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchGrid {
+    pub h_max: f64,
+    pub skin: f64,
+    pub bounds: GridBounds,
+    pub periodicity: Periodicity,
+}
+
 impl NeighbourList {
-    /// Build the cell grid and the neighbour lists: j is a neighbour of i when
-    /// |x_i − x_j| < h_i + h_j + skin (the pair's support 2h_ij plus the skin). Each list holds i itself.
+    /// Build the cell grid, the neighbour lists and the pair table of the same positions in one
+    /// scan: j is a neighbour of i when |x_i − x_j| < h_i + h_j + skin (the pair's support
+    /// 2h_ij plus the skin), and each list holds i itself; the pairs are those within the bare
+    /// support h_i + h_j, in list order, with their kernel values.
     ///
     /// Cells are half the smallest particles' reach wide, and each particle scans the block of
     /// cells its own reach can touch, found from the largest h near it: where sizes mix, a fine
     /// particle away from coarse ones scans a 5 × 5 block of small cells (about 2 candidates
     /// per neighbour) instead of 3 × 3 cells sized for the coarse particles (about 6). A
     /// periodic axis too short for that block falls back to one cell per reach and 3 × 3 cells.
-    #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
         x: &[f64],
         y: &[f64],
         h: &[f64],
-        h_max: f64,
-        skin: f64,
-        bounds: GridBounds,
-        periodicity: Periodicity,
-    ) {
-        let blocks = self.grid(x, y, h, h_max, skin, bounds, periodicity);
-        self.scan(x, y, h, blocks, None);
-    }
-
-    /// [`Self::build`], and the pair table of the same positions filled in the same scan: the
-    /// pairs within the bare support h_i + h_j, in list order, with their kernel values.
-    #[allow(clippy::too_many_arguments)]
-    pub fn build_with_pairs(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        h: &[f64],
-        h_max: f64,
-        skin: f64,
-        bounds: GridBounds,
-        periodicity: Periodicity,
+        grid: SearchGrid,
         pairs: &mut PairTable,
     ) {
-        let blocks = self.grid(x, y, h, h_max, skin, bounds, periodicity);
-        self.scan(x, y, h, blocks, Some(pairs));
+        let blocks = self.grid(x, y, h, grid);
+        self.scan(x, y, h, blocks, pairs);
     }
 
     /// Only the particles' order by cell, as [`Self::build`] would lay out its grid (see
     /// [`Self::cell_order`]), without the lists.
-    #[allow(clippy::too_many_arguments)]
-    pub fn order_by_cell(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        h: &[f64],
-        h_max: f64,
-        skin: f64,
-        bounds: GridBounds,
-        periodicity: Periodicity,
-    ) -> &[u32] {
-        self.grid(x, y, h, h_max, skin, bounds, periodicity);
+    pub fn order_by_cell(&mut self, x: &[f64], y: &[f64], h: &[f64], grid: SearchGrid) -> &[u32] {
+        self.grid(x, y, h, grid);
         &self.cell_particles
     }
 
     /// The cell grid of a build; true if the particles scan blocks of small cells, false if
     /// they fall back to 3 × 3 cells of the widest reach.
-    #[allow(clippy::too_many_arguments)]
-    fn grid(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        h: &[f64],
-        h_max: f64,
-        skin: f64,
-        bounds: GridBounds,
-        periodicity: Periodicity,
-    ) -> bool {
+    fn grid(&mut self, x: &[f64], y: &[f64], h: &[f64], grid: SearchGrid) -> bool {
+        let SearchGrid {
+            h_max,
+            skin,
+            bounds,
+            periodicity,
+        } = grid;
         self.skin = skin;
         let h_min = h.iter().copied().fold(h_max, f64::min);
         let widest = 2.0 * h_max + skin;
@@ -150,20 +128,9 @@ impl NeighbourList {
         blocks
     }
 
-    /// Fill the lists (and the pair table, if given) from the grid, one chunk of particles per
-    /// task.
-    fn scan(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        h: &[f64],
-        blocks: bool,
-        pairs: Option<&mut PairTable>,
-    ) {
+    /// Fill the lists and the pair table from the grid, one chunk of particles per task.
+    fn scan(&mut self, x: &[f64], y: &[f64], h: &[f64], blocks: bool, table: &mut PairTable) {
         let skin = self.skin;
-        let mut unused = PairTable::default();
-        let want_pairs = pairs.is_some();
-        let table = pairs.unwrap_or(&mut unused);
         if self.stride == 0 {
             self.stride = 32;
         }
@@ -202,10 +169,8 @@ impl NeighbourList {
                                 k += 1;
                                 if r2 < support * support {
                                     bare += 1;
-                                    if want_pairs {
-                                        // h_ij = (h_i + h_j) / 2, bitwise `kernel::pair_h`.
-                                        chunk.push(Pair::new(j as u32, dx, dy, r2, 0.5 * support));
-                                    }
+                                    // h_ij = (h_i + h_j) / 2, bitwise `kernel::pair_h`.
+                                    chunk.push(Pair::new(j as u32, dx, dy, r2, 0.5 * support));
                                 }
                             }
                         };
@@ -638,7 +603,13 @@ mod tests {
             y_max: hgt,
         };
         let mut pairs = PairTable::default();
-        list.build_with_pairs(&x, &y, &h, h_max, skin, b, p, &mut pairs);
+        let grid = SearchGrid {
+            h_max,
+            skin,
+            bounds: b,
+            periodicity: p,
+        };
+        list.build(&x, &y, &h, grid, &mut pairs);
         let mut total = 0;
         for i in 0..n {
             let mut got: Vec<u32> = list.of(i).to_vec();
@@ -676,7 +647,13 @@ mod tests {
         let h_max = ps.h.iter().copied().fold(0.0, f64::max);
         let skin = 0.09;
         let mut list = NeighbourList::default();
-        list.build(&ps.x, &ps.y, &ps.h, h_max, skin, layout.bounds, per);
+        let grid = SearchGrid {
+            h_max,
+            skin,
+            bounds: layout.bounds,
+            periodicity: per,
+        };
+        list.build(&ps.x, &ps.y, &ps.h, grid, &mut PairTable::default());
         for i in (0..ps.len()).step_by(5) {
             let mut got: Vec<u32> = list.of(i).to_vec();
             got.sort();
@@ -720,7 +697,13 @@ mod tests {
             y_max: 0.7,
         };
         let mut pairs = PairTable::default();
-        list.build_with_pairs(&x, &y, &h, 0.2, 0.0, b, p, &mut pairs);
+        let grid = SearchGrid {
+            h_max: 0.2,
+            skin: 0.0,
+            bounds: b,
+            periodicity: p,
+        };
+        list.build(&x, &y, &h, grid, &mut pairs);
         let mut l0 = list.of(0).to_vec();
         l0.sort();
         assert_eq!(l0, vec![0, 1, 2]);

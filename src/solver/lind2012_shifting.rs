@@ -127,24 +127,20 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
 mod tests {
     use super::*;
     use crate::geometry::Layout;
-    use crate::geometry::{build_initial_particles, NeighbourList};
+    use crate::geometry::{build_initial_particles, NeighbourList, SearchGrid};
     use crate::scene::Scene;
 
     /// A workspace with the neighbour lists (this skin) and the pair table of the particles.
     fn workspace_for(ps: &Particles, scene: &Scene, layout: &Layout, skin: f64) -> Workspace {
         let mut ws = Workspace::default();
         let mut nl = NeighbourList::default();
-        let h = scene.smoothing_length();
-        nl.build_with_pairs(
-            &ps.x,
-            &ps.y,
-            &ps.h,
-            h,
+        let grid = SearchGrid {
+            h_max: scene.smoothing_length(),
             skin,
-            layout.bounds,
-            layout.periodicity,
-            &mut ws.pairs,
-        );
+            bounds: layout.bounds,
+            periodicity: layout.periodicity,
+        };
+        nl.build(&ps.x, &ps.y, &ps.h, grid, &mut ws.pairs);
         ws.neighbours = nl;
         ws
     }

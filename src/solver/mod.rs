@@ -12,7 +12,9 @@ use crate::boundary::adami2012_walls::interaction_velocities;
 use crate::boundary::cylinder_contact::{push_out_of_body, Body, Contacts};
 use crate::boundary::open_strips::{OpenStrips, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
-use crate::geometry::{build_initial_particles, Layout, NeighbourList, PairTable, Periodicity};
+use crate::geometry::{
+    build_initial_particles, Layout, NeighbourList, PairTable, Periodicity, SearchGrid,
+};
 use crate::multiresolution::rigid_pairs::{move_pair, PairMotion};
 use crate::multiresolution::split_merge::{self, pair_members, BufferExchange};
 use crate::multiresolution::{BufferTotals, Regions};
@@ -439,39 +441,26 @@ impl Simulation {
         let vmax = self.max_speed();
         let shift = self.scene.solver.max_shift * self.params.h_max;
         let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
+        let grid = SearchGrid {
+            h_max: self.params.h_max,
+            skin,
+            bounds: self.layout.bounds,
+            periodicity: self.periodicity,
+        };
         let mut reordered = None;
         if self.totals.steps % SORT_INTERVAL == 0 {
             // Reorder by cell for memory locality; the order is a function of the positions
             // alone, so a restored state replays bitwise.
             let ps = &self.particles;
-            let order = self
-                .workspace
-                .neighbours
-                .order_by_cell(
-                    &ps.x,
-                    &ps.y,
-                    &ps.h,
-                    self.params.h_max,
-                    skin,
-                    self.layout.bounds,
-                    self.periodicity,
-                )
-                .to_vec();
+            let neighbours = &mut self.workspace.neighbours;
+            let order = neighbours.order_by_cell(&ps.x, &ps.y, &ps.h, grid).to_vec();
             self.particles.permute(&order);
             reordered = Some(order);
         }
         let ps = &self.particles;
         let ws = &mut self.workspace;
-        ws.neighbours.build_with_pairs(
-            &ps.x,
-            &ps.y,
-            &ps.h,
-            self.params.h_max,
-            skin,
-            self.layout.bounds,
-            self.periodicity,
-            &mut ws.pairs,
-        );
+        ws.neighbours
+            .build(&ps.x, &ps.y, &ps.h, grid, &mut ws.pairs);
         reordered
     }
 
