@@ -254,6 +254,51 @@ fn seed_scene_starts_and_steps_stably() {
     assert_mass_books(&sim);
 }
 
+/// The four-level scene: particles of each of its four diameters, the finest at the
+/// cylinder and the coarsest at the inflow, and a stable start through three nested buffers.
+#[test]
+fn seed_4_levels_scene_has_four_levels_and_steps_stably() {
+    let scene = Scene::load("seed-4-levels").unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let n = sim.fluid_count() as f64;
+    // 37,834 on average over the documented run (docs/error-vs-runtime.md).
+    assert!((n - 37_800.0).abs() < 0.05 * 37_800.0, "{n} particles");
+    let ps = sim.particles();
+    let fluid = |i: &usize| ps.kind[*i] == Kind::Fluid;
+    for level in 0..4u8 {
+        let d = 0.05 * 2f64.sqrt().powi(level as i32);
+        let free = (0..ps.len())
+            .filter(fluid)
+            .filter(|&i| ps.level[i] == level && ps.pair[i] == 0)
+            .collect::<Vec<_>>();
+        assert!(
+            free.len() > 500,
+            "level {level}: {} free particles",
+            free.len()
+        );
+        assert!(
+            free.iter()
+                .all(|&i| (ps.diameter[i] / d - 1.0).abs() < 1e-9),
+            "level {level} is not of diameter {d}"
+        );
+    }
+    let nearest = |x: f64, y: f64| {
+        (0..ps.len()).filter(fluid).min_by(|&a, &b| {
+            let r = |i: usize| (ps.x[i] - x).hypot(ps.y[i] - y);
+            r(a).total_cmp(&r(b))
+        })
+    };
+    assert_eq!(ps.level[nearest(0.0, 0.6).unwrap()], 0);
+    assert_eq!(ps.level[nearest(-9.0, 0.0).unwrap()], 3);
+    let mut worst = 0.0f64;
+    for _ in 0..10 {
+        worst = worst.max(sim.step().unwrap().relaxation.max_error);
+    }
+    eprintln!("seed-4-levels: {n} particles, worst density error {worst:.3} in 10 steps");
+    assert!(worst < 0.3, "density error {worst}");
+    assert_mass_books(&sim);
+}
+
 /// The small cylinder scene with a buffer around the cylinder (≈ 2,900 particles).
 fn small_cylinder_with_buffer() -> Scene {
     small_cylinder()

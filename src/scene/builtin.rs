@@ -1,7 +1,14 @@
 //! Built-in scenes, kept as commented TOML so that `karman scene NAME` prints what is run.
 
 /// Names of the built-in scenes; the first is the default main job.
-pub const NAMES: &[&str] = &["seed", "seed-single", "re100", "taylor-green", "poiseuille"];
+pub const NAMES: &[&str] = &[
+    "seed",
+    "seed-single",
+    "seed-4-levels",
+    "re100",
+    "taylor-green",
+    "poiseuille",
+];
 
 /// The default scene (the seed's case).
 pub const DEFAULT: &str = "seed";
@@ -11,6 +18,7 @@ pub fn text(name: &str) -> Option<&'static str> {
     Some(match name {
         "seed" => SEED,
         "seed-single" => SEED_SINGLE,
+        "seed-4-levels" => SEED_4_LEVELS,
         "re100" => RE100,
         "taylor-green" => TAYLOR_GREEN,
         "poiseuille" => POISEUILLE,
@@ -18,10 +26,12 @@ pub fn text(name: &str) -> Option<&'static str> {
     })
 }
 
-/// Everything the seed's two cases share: the scene below the name, without regions.
+/// Everything the seed's cases share: the scene below the name, without regions, with the
+/// particle diameter of the finest level (a string literal).
 macro_rules! seed_case {
-    () => {
-        r#"
+    ($spacing:literal) => {
+        concat!(
+            r#"
 [fluid]
 re = 1000.0
 
@@ -34,7 +44,9 @@ x_boundary = "inflow-outflow"
 y_boundary = "periodic"
 
 [particles]
-spacing = 0.1
+spacing = "#,
+            $spacing,
+            r#"
 h_factor = 1.3
 
 [cylinder]
@@ -72,6 +84,7 @@ vorticity_range = 5.0
 [analysis]
 start = 40.0             # St, mean Cd and Cl amplitude from t = 40 on
 "#
+        )
     };
 }
 
@@ -84,7 +97,7 @@ const SEED: &str = concat!(
 # Re = 1000, dt = 0.01, a 30 x 10 domain periodic in y, the probe at (10, 0).
 name = "seed"
 "#,
-    seed_case!(),
+    seed_case!("0.1"),
     r#"
 [[buffers]]
 x_min = -3.0
@@ -103,7 +116,45 @@ const SEED_SINGLE: &str = concat!(
 # fluid particles), the vorticity probe at (10, 0).
 name = "seed-single"
 "#,
-    seed_case!()
+    seed_case!("0.1")
+);
+
+const SEED_4_LEVELS: &str = concat!(
+    r#"# The seed's case with four levels: particles of diameter 0.05 near the cylinder (20 per
+# diameter), then 0.0707, 0.1 and 0.1414 outside, joined by three nested buffers 0.7 D wide
+# with corners rounded with radius 1 (innermost first; each buffer's outline is given, its
+# finer side lies 0.7 inside). The finest region is x in [-1.8, 5.3], y in [-1.3, 1.3]: the
+# boundary layer, the separation and the first 5 D of the wake. About 37,800 fluid particles;
+# the advective limit on the finest particles sets dt at about 0.009. Otherwise exactly
+# `seed`: Re = 1000, a 30 x 10 domain periodic in y, the probe at (10, 0).
+name = "seed-4-levels"
+"#,
+    seed_case!("0.05"),
+    r#"
+[[buffers]]
+x_min = -2.5
+x_max = 6.0
+y_min = -2.0
+y_max = 2.0
+width = 0.7
+corner_radius = 1.0
+
+[[buffers]]
+x_min = -4.0
+x_max = 9.0
+y_min = -3.2
+y_max = 3.2
+width = 0.7
+corner_radius = 1.0
+
+[[buffers]]
+x_min = -6.5
+x_max = 12.0
+y_min = -4.5
+y_max = 4.5
+width = 0.7
+corner_radius = 1.0
+"#
 );
 
 const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
