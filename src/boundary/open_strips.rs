@@ -12,7 +12,8 @@
 //! * Rule for fluid pushed back upstream across x_min: it is removed (and counted), since the
 //!   inlet lattice owns that region.
 //!
-//! Pressure of strip particles is extrapolated from the fluid like the walls' (zero gradient).
+//! The inlet strip's pressure is extrapolated from the fluid like the walls' (zero gradient);
+//! the outlet's is the reference pressure 0 (`extrapolate_boundary_pressure` in `pcisph.rs`).
 
 use crate::geometry::PairTable;
 use crate::particles::{Kind, Particle, Particles};
