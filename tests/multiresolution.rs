@@ -238,31 +238,42 @@ fn vortex_keeps_its_circulation_through_the_buffer_and_pairs_turn_with_it() {
     );
 }
 
+/// A built-in scene's simulation at its start, its fluid particles within 5 % of `expected`.
+fn start_with_count(name: &str, expected: f64) -> Simulation {
+    let sim = Simulation::new(&Scene::load(name).unwrap()).unwrap();
+    let n = sim.fluid_count() as f64;
+    assert!(
+        (n - expected).abs() < 0.05 * expected,
+        "{name}: {n} particles"
+    );
+    sim
+}
+
+/// `steps` steps, each with a density error below 0.3, and the mass books closed after them.
+fn assert_steps_stably(sim: &mut Simulation, steps: usize) {
+    let mut worst = 0.0f64;
+    for _ in 0..steps {
+        worst = worst.max(sim.step().unwrap().relaxation.max_error);
+    }
+    let (name, n) = (&sim.scene().name, sim.fluid_count());
+    eprintln!("{name}: {n} particles, worst density error {worst:.3} in {steps} steps");
+    assert!(worst < 0.3, "density error {worst}");
+    assert_mass_books(sim);
+}
+
 /// The seed's multi-resolution scene: the paper's particle count, and a stable start.
 #[test]
 fn seed_scene_starts_and_steps_stably() {
-    let scene = Scene::load("seed").unwrap();
-    let mut sim = Simulation::new(&scene).unwrap();
-    let n = sim.fluid_count() as f64;
-    assert!((n - 17_800.0).abs() < 0.05 * 17_800.0, "{n} particles");
-    let mut worst = 0.0f64;
-    for _ in 0..20 {
-        worst = worst.max(sim.step().unwrap().relaxation.max_error);
-    }
-    eprintln!("seed: {n} particles, worst density error {worst:.3} in 20 steps");
-    assert!(worst < 0.3, "density error {worst}");
-    assert_mass_books(&sim);
+    let mut sim = start_with_count("seed", 17_800.0);
+    assert_steps_stably(&mut sim, 20);
 }
 
 /// The four-level scene: particles of each of its four diameters, the finest at the
 /// cylinder and the coarsest at the inflow, and a stable start through three nested buffers.
 #[test]
 fn seed_4_levels_scene_has_four_levels_and_steps_stably() {
-    let scene = Scene::load("seed-4-levels").unwrap();
-    let mut sim = Simulation::new(&scene).unwrap();
-    let n = sim.fluid_count() as f64;
     // 37,834 on average over the documented run (docs/error-vs-runtime.md).
-    assert!((n - 37_800.0).abs() < 0.05 * 37_800.0, "{n} particles");
+    let mut sim = start_with_count("seed-4-levels", 37_800.0);
     let ps = sim.particles();
     let fluid = |i: &usize| ps.kind[*i] == Kind::Fluid;
     for level in 0..4u8 {
@@ -290,13 +301,7 @@ fn seed_4_levels_scene_has_four_levels_and_steps_stably() {
     };
     assert_eq!(ps.level[nearest(0.0, 0.6).unwrap()], 0);
     assert_eq!(ps.level[nearest(-9.0, 0.0).unwrap()], 3);
-    let mut worst = 0.0f64;
-    for _ in 0..10 {
-        worst = worst.max(sim.step().unwrap().relaxation.max_error);
-    }
-    eprintln!("seed-4-levels: {n} particles, worst density error {worst:.3} in 10 steps");
-    assert!(worst < 0.3, "density error {worst}");
-    assert_mass_books(&sim);
+    assert_steps_stably(&mut sim, 10);
 }
 
 /// The small cylinder scene with a buffer around the cylinder (≈ 2,900 particles).
