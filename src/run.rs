@@ -441,6 +441,7 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         particles_entered: totals.particles_entered,
         particles_left: totals.particles_left,
         backflow_removed: totals.backflow_removed,
+        outlet_reentered: totals.outlet_reentered,
         wall_contacts: totals.wall_contacts,
         dt_mean: if totals.steps > 0 { t_end / steps } else { 0.0 },
         vtk_frames: 0,

@@ -178,8 +178,9 @@ fn mass_bookkeeping_with_inflow_and_outflow() {
     assert!(t.particles_entered > 100 && t.particles_left > 100, "{t:?}");
     let m = sim.particles().mass[0];
     assert_mass_books(&sim);
-    let count =
-        n0 + t.particles_entered as i64 - t.particles_left as i64 - t.backflow_removed as i64;
+    let count = n0 + t.particles_entered as i64 + t.outlet_reentered as i64
+        - t.particles_left as i64
+        - t.backflow_removed as i64;
     assert_eq!(sim.fluid_count() as i64, count);
     assert!(m > 0.0);
 }

@@ -42,6 +42,7 @@ case_tests! {
     impulsive_start => "impulsive-start",
     inflow_jump => "inflow-jump",
     inflow_reversal_is_refused => "inflow-reversal",
+    dipole_through_outlet => "dipole-through-outlet",
     large_frame_acceleration => "frame-acceleration",
     long_communication_step => "long-communication-step",
     tiny_communication_step => "tiny-communication-step",

@@ -6,16 +6,24 @@
 //! * Outlet strip, downstream of x_max: a fluid particle crossing x_max becomes an outlet
 //!   particle and is removed at the strip's end. Its velocity is extrapolated from the fluid
 //!   (Shepard average over its fluid neighbours, zero normal gradient) while it has any, and
-//!   kept once it has none; its streamwise part is held at ≥ 10 % of the reference speed so
-//!   that the strip always drains. Its pressure is the reference pressure 0. The strip thus
-//!   follows the fluid: it neither opens gaps in front of slow wake fluid nor piles up.
+//!   kept once it has none. Its pressure is the reference pressure 0. The strip thus follows
+//!   the fluid both ways: it neither opens gaps in front of slow wake fluid nor piles up.
+//! * Rule for flow back in through the outlet (a vortex pair leaving with its jet against the
+//!   stream): an outlet particle carried back across x_max becomes fluid again (counted), and
+//!   a new outlet particle takes its place one strip depth behind it — the inlet's rule, run
+//!   backwards — so the strip stays a full lattice. Holding the outlet's velocity at ≥ 10 % of
+//!   the reference speed instead, so that the strip always drains, opened a void in front of
+//!   such a jet: in the stability case `dipole-through-outlet` at d = 0.05 the density error
+//!   reached the limit at the outlet at t = 3.07, as it did in the fine-only D/d = 20 cylinder
+//!   run at t = 40.
 //! * Rule for fluid pushed back upstream across x_min: it is removed (and counted), since the
 //!   inlet lattice owns that region.
 //!
 //! The inlet strip's pressure is extrapolated from the fluid like the walls' (zero gradient);
 //! the outlet's is the reference pressure 0 (`extrapolate_boundary_pressure` in `pcisph.rs`).
 
-use crate::geometry::PairTable;
+use crate::geometry::Periodicity;
+use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particle, Particles};
 use crate::scene::InflowProfile;
 
@@ -28,6 +36,8 @@ pub struct StripExchange {
     pub left: usize,
     /// Fluid particles removed because they were pushed back across the inflow boundary.
     pub backflow_removed: usize,
+    /// Outlet particles that flowed back across x_max and became fluid again.
+    pub reentered: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +49,12 @@ pub struct OpenStrips {
     pub y_max: f64,
     pub profile: InflowProfile,
     keep: Vec<bool>,
+    /// The fluid near the outlet face, (y, x, h, u, v) by height: scratch of one step.
+    near_face: Vec<[f64; 5]>,
+    /// Outlet particles to make behind those that flowed back in: scratch of one step.
+    copies: Vec<Particle>,
+    /// Positions of the outlet particles, to test the copies for room: scratch of one step.
+    strip_positions: Vec<[f64; 2]>,
 }
 
 impl OpenStrips {
@@ -58,6 +74,9 @@ impl OpenStrips {
             y_max,
             profile,
             keep: Vec::new(),
+            near_face: Vec::new(),
+            copies: Vec::new(),
+            strip_positions: Vec::new(),
         }
     }
 
@@ -84,32 +103,91 @@ impl OpenStrips {
         }
     }
 
-    /// Outlet velocity extrapolated from the fluid at the step's start (zero gradient).
-    pub fn extrapolate_outflow(&self, ps: &mut Particles, pairs: &PairTable, min_speed: f64) {
+    /// Outlet velocity: the fluid's velocity at the outlet face, carried along x (zero
+    /// gradient), plus the uniform streamwise correction that makes the flux out equal the
+    /// flux in, `inflow_u` × the height (the mean of either inflow profile is its u).
+    ///
+    /// * Every outlet particle at height y gets the kernel-weighted (Shepard) mean of the
+    ///   fluid's velocity at the face point (x_max, y), at the step's start; one that no fluid
+    ///   reaches keeps its velocity. A function of y alone, so the particles of one height move
+    ///   as one and the strip keeps its spacing whichever way the fluid crosses the face: a
+    ///   particle's own Shepard mean varies with its depth, and under a jet running back in it
+    ///   crowded the strip to twice the rest density within a strip's depth of travel.
+    /// * The flux: in an incompressible flow past a fixed body what enters leaves, at every
+    ///   instant. The face's velocity is that of the step's start, and the strip moves the
+    ///   fluid in front of it like a piston: while the inflow accelerates (the start-up ramp, a
+    ///   master's inflow change) only the pressure solve could make the fluid catch up, and at
+    ///   D/d = 20 its ten iterations did not: the fluid lagged the ramp by a third at t = 0.6
+    ///   and piled up at the inlet. The correction is zero in a steady state and leaves flow
+    ///   back in through part of the face as it is.
+    pub fn extrapolate_outflow(&mut self, ps: &mut Particles, per: Periodicity, inflow_u: f64) {
+        // The fluid the face can see, sorted by height: (y, x, h, u, v).
+        self.near_face.clear();
+        let mut reach = 0.0f64;
+        for j in 0..ps.len() {
+            if ps.kind[j] == Kind::Fluid && ps.x[j] > self.x_max - 2.0 * ps.h[j] {
+                self.near_face
+                    .push([ps.y[j], ps.x[j], ps.h[j], ps.vx[j], ps.vy[j]]);
+                reach = reach.max(2.0 * ps.h[j]);
+            }
+        }
+        self.near_face.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        let near = &self.near_face;
+        let x_max = self.x_max;
+        // Σ W, Σ W u, Σ W v over the fluid within reach of the face point (x_max, y), the
+        // periodic images of the range included.
+        let face_sums = |y: f64| {
+            let mut sums = [0.0; 3];
+            let shifts: &[f64] = if per.period_y > 0.0 {
+                &[0.0, per.period_y, -per.period_y]
+            } else {
+                &[0.0]
+            };
+            for &shift in shifts {
+                let (lo, hi) = (y - reach + shift, y + reach + shift);
+                let first = near.partition_point(|c| c[0] < lo);
+                for c in near[first..].iter().take_while(|c| c[0] <= hi) {
+                    let (dx, dy) = (x_max - c[1], y + shift - c[0]);
+                    let w = WendlandC2::w(dx.hypot(dy), c[2]);
+                    sums[0] += w;
+                    sums[1] += w * c[3];
+                    sums[2] += w * c[4];
+                }
+            }
+            sums
+        };
+        // The face's mean streamwise velocity, sampled at quarter-reach intervals in height.
+        let height = self.y_max - self.y_min;
+        let samples = (height / (0.25 * reach)).ceil().max(1.0) as usize;
+        let (mut seen, mut sum_u) = (0usize, 0.0);
+        for k in 0..samples {
+            let [sw, su, _] = face_sums(self.y_min + (k as f64 + 0.5) * height / samples as f64);
+            if sw > 0.0 {
+                seen += 1;
+                sum_u += su / sw;
+            }
+        }
+        let correction = if seen > 0 {
+            inflow_u - sum_u / seen as f64
+        } else {
+            0.0
+        };
         for i in 0..ps.len() {
             if ps.kind[i] != Kind::Outlet {
                 continue;
             }
-            let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                if ps.kind[j] == Kind::Fluid {
-                    sw += q.w();
-                    su += q.w() * ps.vx[j];
-                    sv += q.w() * ps.vy[j];
-                }
-            }
+            let [sw, su, sv] = face_sums(ps.y[i]);
             if sw > 0.0 {
-                ps.vx[i] = su / sw;
+                ps.vx[i] = su / sw + correction;
                 ps.vy[i] = sv / sw;
             }
-            ps.vx[i] = ps.vx[i].max(min_speed);
         }
     }
 
-    /// Convert particles that crossed x_min or x_max, create inlet particles behind those that
-    /// entered, and retire outlet particles past the strip's end. One place, once per step.
-    pub fn exchange(&mut self, ps: &mut Particles, rho0: f64) -> StripExchange {
+    /// Convert particles that crossed x_min or x_max (either way at the outlet), create inlet
+    /// particles behind those that entered and outlet particles behind those that flowed back
+    /// in, and retire outlet particles past the strip's end. One place, once per step.
+    pub fn exchange(&mut self, ps: &mut Particles, rho0: f64, per: Periodicity) -> StripExchange {
         let mut ex = StripExchange::default();
         let n = ps.len();
         self.keep.clear();
@@ -129,6 +207,20 @@ impl OpenStrips {
                     ex.entered += 1;
                     ps.push(fresh);
                 }
+                // Half a diameter inside: a particle at the face, nudged back and forth, does
+                // not switch between fluid and p = 0 boundary at every step.
+                Kind::Outlet if ps.x[i] < self.x_max - 0.5 * ps.diameter[i] => {
+                    let mut fresh: Particle = ps.get(i);
+                    fresh.x += self.depth;
+                    fresh.p = 0.0;
+                    fresh.rho = rho0;
+                    fresh.apx = 0.0;
+                    fresh.apy = 0.0;
+                    ps.kind[i] = Kind::Fluid;
+                    ex.mass_in += ps.mass[i];
+                    ex.reentered += 1;
+                    self.copies.push(fresh);
+                }
                 Kind::Fluid if ps.x[i] > self.x_max => {
                     ps.kind[i] = Kind::Outlet;
                     ex.mass_out += ps.mass[i];
@@ -145,6 +237,30 @@ impl OpenStrips {
                     any_removed = true;
                 }
                 _ => {}
+            }
+        }
+        // The copies behind particles that flowed back in. Where the strip's particles are not
+        // a lattice (they came from the fluid), a particle can flow out and back in while none
+        // leaves the strip's end: its copy would land on one still there, and each such round
+        // trip crowded the strip further. A copy is made only where no outlet particle is
+        // within half a diameter of it.
+        if !self.copies.is_empty() {
+            let strip = &mut self.strip_positions;
+            strip.clear();
+            strip.extend(
+                (0..n)
+                    .filter(|&j| ps.kind[j] == Kind::Outlet && self.keep[j])
+                    .map(|j| [ps.x[j], ps.y[j]]),
+            );
+            for fresh in self.copies.drain(..) {
+                let crowded = strip.iter().any(|&[x, y]| {
+                    let (dx, dy) = per.delta(fresh.x, fresh.y, x, y);
+                    dx * dx + dy * dy < 0.25 * fresh.diameter * fresh.diameter
+                });
+                if !crowded {
+                    strip.push([fresh.x, fresh.y]);
+                    ps.push(fresh);
+                }
             }
         }
         if any_removed {
@@ -186,7 +302,7 @@ mod tests {
         ps.push(p(Kind::Outlet, 1.31)); // retired
         ps.push(p(Kind::Fluid, 0.5)); // stays
         let mut s = OpenStrips::new(0.0, 1.0, 0.3, 0.0, 1.0, InflowProfile::Uniform);
-        let ex = s.exchange(&mut ps, 1.0);
+        let ex = s.exchange(&mut ps, 1.0, Periodicity::default());
         assert_eq!((ex.entered, ex.left), (1, 1));
         assert_eq!(ps.len(), 5);
         assert_eq!(
@@ -200,5 +316,60 @@ mod tests {
             ]
         );
         assert!((ps.x[4] - (0.01 - 0.3)).abs() < 1e-12);
+    }
+
+    fn particle(kind: Kind, x: f64, y: f64) -> Particle {
+        Particle {
+            kind,
+            x,
+            y,
+            mass: 1.0,
+            diameter: 0.1,
+            h: 0.13,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn flow_back_through_the_outlet_becomes_fluid_with_a_copy_behind_unless_crowded() {
+        let mut ps = Particles::default();
+        ps.push(particle(Kind::Outlet, 0.94, 0.5)); // flows back in, a copy at 1.24
+        ps.push(particle(Kind::Outlet, 0.93, 0.7)); // flows back in, but 1.23 is taken:
+        ps.push(particle(Kind::Outlet, 1.22, 0.71)); // by this one, 0.014 from it
+        ps.push(particle(Kind::Outlet, 0.97, 0.3)); // stays: less than half a diameter back in
+        let mut s = OpenStrips::new(0.0, 1.0, 0.3, 0.0, 1.0, InflowProfile::Uniform);
+        let ex = s.exchange(&mut ps, 1.0, Periodicity::default());
+        assert_eq!((ex.reentered, ex.entered, ex.left), (2, 0, 0));
+        assert_eq!(ex.mass_in, 2.0);
+        assert_eq!(ps.len(), 5);
+        assert_eq!(&ps.kind[..2], &[Kind::Fluid, Kind::Fluid]);
+        assert_eq!(ps.kind[4], Kind::Outlet);
+        assert!((ps.x[4] - 1.24).abs() < 1e-12 && ps.y[4] == 0.5);
+    }
+
+    #[test]
+    fn outlet_velocity_depends_on_height_alone() {
+        // Fluid in a shear u = 1 + y, v = 0.1 y near the face x = 1; outlet particles at two
+        // depths and two heights.
+        let mut ps = Particles::default();
+        for i in 0..10 {
+            for j in 0..20 {
+                let (x, y) = (0.75 + 0.025 * i as f64, 0.025 + 0.05 * j as f64);
+                let mut p = particle(Kind::Fluid, x, y);
+                (p.vx, p.vy) = (1.0 + y, 0.1 * y);
+                ps.push(p);
+            }
+        }
+        for (x, y) in [(1.05, 0.5), (1.25, 0.5), (1.05, 0.2), (1.25, 0.2)] {
+            ps.push(particle(Kind::Outlet, x, y));
+        }
+        let mut s = OpenStrips::new(0.0, 1.0, 0.3, 0.0, 1.0, InflowProfile::Uniform);
+        s.extrapolate_outflow(&mut ps, Periodicity::default(), 1.5);
+        let n = ps.len();
+        assert_eq!((ps.vx[n - 4], ps.vy[n - 4]), (ps.vx[n - 3], ps.vy[n - 3]));
+        assert_eq!((ps.vx[n - 2], ps.vy[n - 2]), (ps.vx[n - 1], ps.vy[n - 1]));
+        assert!((ps.vx[n - 4] - 1.5).abs() < 0.01, "{}", ps.vx[n - 4]);
+        assert!((ps.vx[n - 2] - 1.2).abs() < 0.01, "{}", ps.vx[n - 2]);
+        assert!((ps.vy[n - 4] - 0.05).abs() < 0.001, "{}", ps.vy[n - 4]);
     }
 }

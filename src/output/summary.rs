@@ -38,6 +38,8 @@ pub struct Summary {
     pub particles_entered: u64,
     pub particles_left: u64,
     pub backflow_removed: u64,
+    /// Outlet particles that flowed back into the domain (inflow through the outlet).
+    pub outlet_reentered: u64,
     /// Fluid particles the contact rule put back on the cylinder's surface.
     pub wall_contacts: u64,
     pub dt_mean: f64,

@@ -109,6 +109,10 @@ pub struct RunTotals {
     pub particles_entered: u64,
     pub particles_left: u64,
     pub backflow_removed: u64,
+    /// Outlet-strip particles that flowed back into the domain and became fluid again
+    /// (`boundary::open_strips`): inflow through the outlet, as when a vortex pair leaves.
+    #[serde(default)]
+    pub outlet_reentered: u64,
     /// Fluid particles put back on the cylinder's surface by the contact rule
     /// (`boundary::cylinder_contact`); rare in ordinary runs (9 in the `seed` case's 10,000 steps).
     #[serde(default)]
@@ -408,13 +412,9 @@ impl Simulation {
     /// Inflow strip: the prescribed inflow; outflow strip: extrapolated from the fluid.
     fn prescribe_strip_velocities(&mut self) {
         let inflow = self.ramped_inflow();
-        if let Some(open) = &self.open {
+        if let Some(open) = &mut self.open {
             open.impose_inflow(&mut self.particles, inflow);
-            open.extrapolate_outflow(
-                &mut self.particles,
-                &self.workspace.pairs,
-                0.1 * self.params.u_ref,
-            );
+            open.extrapolate_outflow(&mut self.particles, self.periodicity, inflow[0]);
         }
     }
 
@@ -772,7 +772,9 @@ impl Simulation {
 
     fn exchange_open_boundaries(&mut self) -> StripExchange {
         match &mut self.open {
-            Some(open) => open.exchange(&mut self.particles, self.params.rho_rest),
+            Some(open) => {
+                open.exchange(&mut self.particles, self.params.rho_rest, self.periodicity)
+            }
             None => StripExchange::default(),
         }
     }
@@ -787,6 +789,7 @@ impl Simulation {
         t.particles_entered += ex.entered as u64;
         t.particles_left += ex.left as u64;
         t.backflow_removed += ex.backflow_removed as u64;
+        t.outlet_reentered += ex.reentered as u64;
         t.fluid_particle_steps += self.particles.count(Kind::Fluid) as u64;
     }
 

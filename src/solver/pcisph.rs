@@ -630,6 +630,8 @@ fn move_from_start(ws: &mut Workspace, ps: &Particles, dt: f64, per: crate::geom
         .for_each(|(i, (x, y))| {
             if ps.kind[i] == Kind::Wall {
                 (*x, *y) = (ps.x[i], ps.y[i]);
+            } else if ps.kind[i] == Kind::Outlet {
+                (*x, *y) = per.wrap(ps.x[i] + dt * vxs[i], ps.y[i]);
             } else {
                 (*x, *y) = per.wrap(ps.x[i] + dt * vxs[i], ps.y[i] + dt * vys[i]);
             }

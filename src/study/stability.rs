@@ -60,6 +60,8 @@ pub fn cases() -> Vec<Case> {
             expectation: "inflow 1 → 3 in one step: stable; Δt within the CFL limit C h / 3 of the new speed; density error below the limit" },
         Case { name: "inflow-reversal", group: "extreme", run: inflow_reversal,
             expectation: "inflow 1 → −1: a clear refusal (the inflow strip cannot turn into an outflow), the state unchanged, the run going on" },
+        Case { name: "dipole-through-outlet", group: "extreme", run: dipole_through_outlet,
+            expectation: "a vortex dipole (Lamb–Oseen, Γ = ±3.77, 1 D apart) leaving through the outlet with its jet against the stream, so that fluid runs back in through part of the outlet: stable to the end, density error below the limit, the inflow through the outlet taken in and counted, the mass books closed" },
         Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
             expectation: "a = 100 U²/D streamwise with the inflow held (solver.hydrostatic_balance: the far field does not follow the frame): Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 5 %" },
         Case { name: "long-communication-step", group: "co-simulation", run: long_step,
@@ -586,6 +588,91 @@ fn inflow_reversal(size: Size) -> Result<Outcome, String> {
             "refused: “{message}”; the next step {}",
             if next.is_ok() { "ran" } else { "failed" }
         ),
+    })
+}
+
+/// A Lamb–Oseen vortex dipole in a uniform stream U = 1, 6 D downstream of the inlet of an
+/// 8 × 4 D open channel (periodic in y, no body), its jet pointing upstream: it drifts out at
+/// U − Γ/(4πa) = 0.4 while its jet, about 2.4 against the stream, runs back in through the
+/// outlet. The wake of a cylinder sheds such pairs at Re = 1000: the fine-only D/d = 20 run
+/// failed as one left its domain.
+fn dipole_through_outlet(size: Size) -> Result<Outcome, String> {
+    let (spacing, t_end) = match size {
+        Size::Quick => (0.1, 6.0),
+        Size::Full => (0.05, 8.0),
+    };
+    let sc = Scene::from_toml(&format!(
+        r#"
+name = "dipole-through-outlet"
+[fluid]
+re = 1000.0
+[domain]
+x_min = 0.0
+x_max = 8.0
+y_min = -2.0
+y_max = 2.0
+x_boundary = "inflow-outflow"
+y_boundary = "periodic"
+[particles]
+spacing = {spacing}
+[inflow]
+u = 1.0
+ramp_time = 0.0
+[initial]
+velocity = "inflow"
+[time]
+dt_max = 0.01
+t_end = {t_end}
+"#
+    ))
+    .map_err(|e| e.to_string())?;
+    let mut s = sim(&sc)?;
+    // Γ/(4πa) = 0.6 with a = 0.5: the counter-clockwise vortex below the axis, the clockwise
+    // one above it, so that the flow between them runs upstream.
+    let (x0, a, core) = (6.0, 0.5, 0.25);
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let gamma = 2.0 * two_pi * 0.6 * a;
+    let ps = s.particles_mut();
+    let mut jet = f64::INFINITY;
+    for i in 0..ps.len() {
+        if ps.kind[i] != Kind::Fluid {
+            continue;
+        }
+        for (yc, g) in [(-a, gamma), (a, -gamma)] {
+            let (dx, dy) = (ps.x[i] - x0, ps.y[i] - yc);
+            let r2 = dx * dx + dy * dy;
+            let f = g / (two_pi * r2) * (1.0 - (-r2 / (core * core)).exp());
+            ps.vx[i] -= f * dy;
+            ps.vy[i] += f * dx;
+        }
+        if (ps.x[i] - x0).abs() < spacing && ps.y[i].abs() < spacing {
+            jet = jet.min(ps.vx[i]);
+        }
+    }
+    let mut rec = Record::default();
+    let outcome = run_to(&mut s, t_end, &mut rec);
+    let t = s.totals();
+    let books = t.mass_initial + t.mass_in - t.mass_out;
+    let closed = (s.fluid_mass() - books).abs() < 1e-9 * books;
+    let limit = sc.solver.density_error_limit;
+    let figures = vec![
+        fig("t_reached", s.time()),
+        fig("jet_u_at_start", jet),
+        fig("max_density_error", rec.max_density_error),
+        fig("outlet_reentered", t.outlet_reentered as f64),
+        fig("mass_books_error", (s.fluid_mass() - books) / books),
+    ];
+    Ok(match outcome {
+        Ok(()) => Outcome {
+            passed: rec.max_density_error < limit && closed && t.outlet_reentered > 0,
+            figures,
+            note: format!("ran to t = {t_end}; the dipole left through the outlet"),
+        },
+        Err(e) => Outcome {
+            passed: false,
+            figures,
+            note: format!("failed: {e}"),
+        },
     })
 }
 
