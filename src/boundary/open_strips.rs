@@ -4,23 +4,27 @@
 //!   inflow (u(y), v); one that crosses x_min becomes fluid, and a new inlet particle is created
 //!   one strip depth behind it, so the strip stays a full lattice.
 //! * Outlet strip, downstream of x_max: a fluid particle crossing x_max becomes an outlet
-//!   particle and is removed at the strip's end. Its velocity is extrapolated from the fluid
-//!   (Shepard average over its fluid neighbours, zero normal gradient) while it has any, and
-//!   kept once it has none. Its pressure is the reference pressure 0. The strip thus follows
-//!   the fluid both ways: it neither opens gaps in front of slow wake fluid nor piles up.
+//!   particle and is removed at the strip's end. Its velocity is the fluid's at the face
+//!   point (x_max, y) of its height (zero normal gradient), plus the uniform streamwise
+//!   correction that makes the flux out equal the flux in ([`OpenStrips::extrapolate_outflow`]);
+//!   it moves along x only, so each height of the strip moves as one. Its pressure is the
+//!   face's pressure at its height less the face's mean (`solver.outlet_pressure =
+//!   "fixed-mean"`, the default; [`OutletFace`]), or the reference pressure 0 (`"reference"`).
+//!   The strip thus follows the fluid both ways: it neither opens gaps in front of slow wake
+//!   fluid nor piles up.
 //! * Rule for flow back in through the outlet (a vortex pair leaving with its jet against the
-//!   stream): an outlet particle carried back across x_max becomes fluid again (counted), and
-//!   a new outlet particle takes its place one strip depth behind it — the inlet's rule, run
-//!   backwards — so the strip stays a full lattice. Holding the outlet's velocity at ≥ 10 % of
-//!   the reference speed instead, so that the strip always drains, opened a void in front of
-//!   such a jet: in the stability case `dipole-through-outlet` at d = 0.05 the density error
-//!   reached the limit at the outlet at t = 3.07, as it did in the fine-only D/d = 20 cylinder
-//!   run at t = 40.
+//!   stream): an outlet particle carried half a diameter back inside becomes fluid again
+//!   (counted), and a new outlet particle is made one strip depth behind it where no outlet
+//!   particle is within half a diameter — the inlet's rule, run backwards. Holding the
+//!   outlet's velocity at ≥ 10 % of the reference speed instead, so that the strip always
+//!   drained, opened a void in front of such a jet: in the stability case
+//!   `dipole-through-outlet` at d = 0.05 the density error reached the limit at the outlet at
+//!   t = 3.07, as it did in the fine-only D/d = 20 cylinder run at t = 40 (`docs/stability.md`).
 //! * Rule for fluid pushed back upstream across x_min: it is removed (and counted), since the
 //!   inlet lattice owns that region.
 //!
 //! The inlet strip's pressure is extrapolated from the fluid like the walls' (zero gradient);
-//! the outlet's is the reference pressure 0 (`extrapolate_boundary_pressure` in `pcisph.rs`).
+//! the outlet's as above (`extrapolate_boundary_pressure` in `pcisph.rs`).
 
 use crate::geometry::Periodicity;
 use crate::kernel::WendlandC2;
@@ -40,6 +44,93 @@ pub struct StripExchange {
     pub reentered: usize,
 }
 
+/// A fluid particle near the outlet face: position, smoothing length, velocity, index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FaceFluid {
+    y: f64,
+    x: f64,
+    h: f64,
+    u: f64,
+    v: f64,
+    j: u32,
+}
+
+/// The fluid near the outlet face, sorted by height, and what is needed to weight it at a face
+/// point (x_max, y).
+struct FacePoints<'a> {
+    near: &'a [FaceFluid],
+    reach: f64,
+    x_max: f64,
+    period_y: f64,
+}
+
+impl FacePoints<'_> {
+    /// Each fluid particle within reach of the face point (x_max, y), with its kernel weight
+    /// there, the periodic images of the range included.
+    fn visit(&self, y: f64, mut f: impl FnMut(&FaceFluid, f64)) {
+        let shifts: &[f64] = if self.period_y > 0.0 {
+            &[0.0, self.period_y, -self.period_y]
+        } else {
+            &[0.0]
+        };
+        for &shift in shifts {
+            let (lo, hi) = (y - self.reach + shift, y + self.reach + shift);
+            let first = self.near.partition_point(|c| c.y < lo);
+            for c in self.near[first..].iter().take_while(|c| c.y <= hi) {
+                let (dx, dy) = (self.x_max - c.x, y + shift - c.y);
+                let w = WendlandC2::w(dx.hypot(dy), c.h);
+                if w > 0.0 {
+                    f(c, w);
+                }
+            }
+        }
+    }
+}
+
+/// The outlet face seen from each outlet particle at the step's start: the fluid particles
+/// within reach of its face point (x_max, y) and their normalised kernel weights.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OutletFace {
+    /// (outlet particle, first entry of its row), in index order.
+    rows: Vec<(u32, u32)>,
+    /// (fluid particle, weight), row after row.
+    entries: Vec<(u32, f64)>,
+}
+
+impl OutletFace {
+    fn clear(&mut self) {
+        self.rows.clear();
+        self.entries.clear();
+    }
+
+    /// The `fixed-mean` outlet pressure: each outlet particle with fluid at its face point
+    /// gets the Shepard mean of the fluid pressures `p` there minus the mean of those over the
+    /// outlet particles, written into `out` (the others keep theirs). Sequential sums, so the
+    /// result does not depend on the thread count.
+    pub fn fixed_mean_pressure(&self, p: &[f64], out: &mut [f64]) {
+        if self.rows.is_empty() {
+            return;
+        }
+        let mut sum = 0.0;
+        for (k, &(i, start)) in self.rows.iter().enumerate() {
+            let end = self
+                .rows
+                .get(k + 1)
+                .map_or(self.entries.len(), |r| r.1 as usize);
+            let value: f64 = self.entries[start as usize..end]
+                .iter()
+                .map(|&(j, w)| w * p[j as usize])
+                .sum();
+            out[i as usize] = value;
+            sum += value;
+        }
+        let mean = sum / self.rows.len() as f64;
+        for &(i, _) in &self.rows {
+            out[i as usize] -= mean;
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct OpenStrips {
     pub x_min: f64,
@@ -49,8 +140,8 @@ pub struct OpenStrips {
     pub y_max: f64,
     pub profile: InflowProfile,
     keep: Vec<bool>,
-    /// The fluid near the outlet face, (y, x, h, u, v) by height: scratch of one step.
-    near_face: Vec<[f64; 5]>,
+    /// The fluid near the outlet face, by height: scratch of one step.
+    near_face: Vec<FaceFluid>,
     /// Outlet particles to make behind those that flowed back in: scratch of one step.
     copies: Vec<Particle>,
     /// Positions of the outlet particles, to test the copies for room: scratch of one step.
@@ -120,40 +211,49 @@ impl OpenStrips {
     ///   D/d = 20 its ten iterations did not: the fluid lagged the ramp by a third at t = 0.6
     ///   and piled up at the inlet. The correction is zero in a steady state and leaves flow
     ///   back in through part of the face as it is.
-    pub fn extrapolate_outflow(&mut self, ps: &mut Particles, per: Periodicity, inflow_u: f64) {
-        // The fluid the face can see, sorted by height: (y, x, h, u, v).
+    ///
+    /// `face` receives, for each outlet particle that fluid reaches, the fluid particles at its
+    /// face point and their normalised weights: what `solver.outlet_pressure = "fixed-mean"`
+    /// takes the outlet's pressure from.
+    pub fn extrapolate_outflow(
+        &mut self,
+        ps: &mut Particles,
+        per: Periodicity,
+        inflow_u: f64,
+        face: &mut OutletFace,
+    ) {
+        // The fluid the face can see, sorted by height.
         self.near_face.clear();
         let mut reach = 0.0f64;
         for j in 0..ps.len() {
             if ps.kind[j] == Kind::Fluid && ps.x[j] > self.x_max - 2.0 * ps.h[j] {
-                self.near_face
-                    .push([ps.y[j], ps.x[j], ps.h[j], ps.vx[j], ps.vy[j]]);
+                self.near_face.push(FaceFluid {
+                    y: ps.y[j],
+                    x: ps.x[j],
+                    h: ps.h[j],
+                    u: ps.vx[j],
+                    v: ps.vy[j],
+                    j: j as u32,
+                });
                 reach = reach.max(2.0 * ps.h[j]);
             }
         }
-        self.near_face.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        self.near_face.sort_by(|a, b| a.y.total_cmp(&b.y));
         let near = &self.near_face;
-        let x_max = self.x_max;
-        // Σ W, Σ W u, Σ W v over the fluid within reach of the face point (x_max, y), the
-        // periodic images of the range included.
+        let at_face = FacePoints {
+            near,
+            reach,
+            x_max: self.x_max,
+            period_y: per.period_y,
+        };
+        // Σ W, Σ W u, Σ W v at the face point of height y.
         let face_sums = |y: f64| {
             let mut sums = [0.0; 3];
-            let shifts: &[f64] = if per.period_y > 0.0 {
-                &[0.0, per.period_y, -per.period_y]
-            } else {
-                &[0.0]
-            };
-            for &shift in shifts {
-                let (lo, hi) = (y - reach + shift, y + reach + shift);
-                let first = near.partition_point(|c| c[0] < lo);
-                for c in near[first..].iter().take_while(|c| c[0] <= hi) {
-                    let (dx, dy) = (x_max - c[1], y + shift - c[0]);
-                    let w = WendlandC2::w(dx.hypot(dy), c[2]);
-                    sums[0] += w;
-                    sums[1] += w * c[3];
-                    sums[2] += w * c[4];
-                }
-            }
+            at_face.visit(y, |c, w| {
+                sums[0] += w;
+                sums[1] += w * c.u;
+                sums[2] += w * c.v;
+            });
             sums
         };
         // The face's mean streamwise velocity, sampled at quarter-reach intervals in height.
@@ -172,6 +272,7 @@ impl OpenStrips {
         } else {
             0.0
         };
+        face.clear();
         for i in 0..ps.len() {
             if ps.kind[i] != Kind::Outlet {
                 continue;
@@ -180,6 +281,9 @@ impl OpenStrips {
             if sw > 0.0 {
                 ps.vx[i] = su / sw + correction;
                 ps.vy[i] = sv / sw;
+                let start = face.entries.len();
+                at_face.visit(ps.y[i], |c, w| face.entries.push((c.j, w / sw)));
+                face.rows.push((i as u32, start as u32));
             }
         }
     }
@@ -348,6 +452,27 @@ mod tests {
     }
 
     #[test]
+    fn fixed_mean_outlet_pressure_is_the_face_profile_less_its_mean() {
+        let face = OutletFace {
+            rows: vec![(3, 0), (4, 2), (5, 3)],
+            entries: vec![(0, 0.5), (1, 0.5), (1, 1.0), (2, 1.0)],
+        };
+        let p = [1.0, 3.0, -4.0, 0.0, 0.0, 0.0, 7.0];
+        let mut out = [9.0; 7];
+        face.fixed_mean_pressure(&p, &mut out);
+        // Face values 2, 3, −4 (mean 1/3); the fluid's entries are untouched.
+        let third = 1.0 / 3.0;
+        assert_eq!(&out[..3], &[9.0; 3]);
+        for (o, v) in out[3..6]
+            .iter()
+            .zip([2.0 - third, 3.0 - third, -4.0 - third])
+        {
+            assert!((o - v).abs() < 1e-12, "{o} vs {v}");
+        }
+        assert_eq!(out[6], 9.0);
+    }
+
+    #[test]
     fn outlet_velocity_depends_on_height_alone() {
         // Fluid in a shear u = 1 + y, v = 0.1 y near the face x = 1; outlet particles at two
         // depths and two heights.
@@ -364,12 +489,32 @@ mod tests {
             ps.push(particle(Kind::Outlet, x, y));
         }
         let mut s = OpenStrips::new(0.0, 1.0, 0.3, 0.0, 1.0, InflowProfile::Uniform);
-        s.extrapolate_outflow(&mut ps, Periodicity::default(), 1.5);
+        s.extrapolate_outflow(
+            &mut ps,
+            Periodicity::default(),
+            1.5,
+            &mut OutletFace::default(),
+        );
         let n = ps.len();
         assert_eq!((ps.vx[n - 4], ps.vy[n - 4]), (ps.vx[n - 3], ps.vy[n - 3]));
         assert_eq!((ps.vx[n - 2], ps.vy[n - 2]), (ps.vx[n - 1], ps.vy[n - 1]));
         assert!((ps.vx[n - 4] - 1.5).abs() < 0.01, "{}", ps.vx[n - 4]);
         assert!((ps.vx[n - 2] - 1.2).abs() < 0.01, "{}", ps.vx[n - 2]);
         assert!((ps.vy[n - 4] - 0.05).abs() < 0.001, "{}", ps.vy[n - 4]);
+        // Each outlet particle's face row: fluid only, weights summing to 1.
+        let mut face = OutletFace::default();
+        s.extrapolate_outflow(&mut ps, Periodicity::default(), 1.5, &mut face);
+        assert_eq!(face.rows.len(), 4);
+        for (k, &(i, start)) in face.rows.iter().enumerate() {
+            assert_eq!(ps.kind[i as usize], Kind::Outlet);
+            let end = face
+                .rows
+                .get(k + 1)
+                .map_or(face.entries.len(), |r| r.1 as usize);
+            let row = &face.entries[start as usize..end];
+            assert!(row.iter().all(|&(j, _)| ps.kind[j as usize] == Kind::Fluid));
+            let sum: f64 = row.iter().map(|e| e.1).sum();
+            assert!((sum - 1.0).abs() < 1e-12, "{sum}");
+        }
     }
 }

@@ -326,6 +326,25 @@ pub struct Solver {
     /// where the inflow follows the frame and the fluid accelerates with it.
     #[serde(default)]
     pub hydrostatic_balance: bool,
+    /// Open domains: the outlet strip's pressure. `fixed-mean` (the default) gives each outlet
+    /// particle the fluid's pressure at the face point of its height minus the mean of those
+    /// over the face, so that the level stays 0 on average while a low-pressure vortex core
+    /// crosses the face without a jump to 0 (the `fixedMean` outlet of finite-volume codes);
+    /// `reference` holds p = 0 on every outlet particle, which failed the fine-only D/d = 20
+    /// cylinder run as a core left (docs/stability.md). A periodic box has no outlet.
+    #[serde(default)]
+    pub outlet_pressure: OutletPressure,
+}
+
+/// The outlet strip's pressure (`solver.outlet_pressure`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutletPressure {
+    /// The face's pressure profile at the outlet particle's height, minus its mean.
+    #[default]
+    FixedMean,
+    /// p = 0 on every outlet particle.
+    Reference,
 }
 
 impl Default for Solver {
@@ -342,6 +361,7 @@ impl Default for Solver {
             anti_clumping: 0.0,
             density_error_limit: default_density_error_limit(),
             hydrostatic_balance: false,
+            outlet_pressure: OutletPressure::default(),
         }
     }
 }
@@ -1046,6 +1066,25 @@ mod tests {
             .with_overrides(&["solver.hydrostatic_balance=true".into()])
             .unwrap_err();
         assert_eq!(e.key, "solver.hydrostatic_balance", "{e}");
+    }
+
+    #[test]
+    fn outlet_pressure_is_fixed_mean_unless_set() {
+        assert_eq!(
+            Scene::load("seed").unwrap().solver.outlet_pressure,
+            OutletPressure::FixedMean
+        );
+        let set = |value: &str| {
+            Scene::load("seed")
+                .unwrap()
+                .with_overrides(&[format!("solver.outlet_pressure={value}")])
+        };
+        assert_eq!(
+            set("\"reference\"").unwrap().solver.outlet_pressure,
+            OutletPressure::Reference
+        );
+        let e = set("\"zero\"").unwrap_err();
+        assert_eq!(e.key, "solver.outlet_pressure", "{e}");
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! The hydrostatic part of the pressure in an open domain (`solver.hydrostatic_balance`).
 //!
-//! With the inflow strip prescribing the velocity and the outlet holding p = 0 at x = x_max, the
-//! streamwise part f_x of a uniform body acceleration (body force minus the frame acceleration)
-//! is the gradient of p_h = ρ0 f_x (x − x_max), and p = p' + p_h turns the problem into the same
-//! one without f_x. Which of the two the SPH pressure should carry depends on the far field:
+//! With the inflow strip prescribing the velocity and the outlet holding p = 0 at x = x_max
+//! (on average across the face), the streamwise part f_x of a uniform body acceleration (body
+//! force minus the frame acceleration) is the gradient of p_h = ρ0 f_x (x − x_max), and
+//! p = p' + p_h turns the problem into the same one without f_x. Which of the two the SPH
+//! pressure should carry depends on the far field:
 //! * **It accelerates with the frame** — the moving-cylinder recipe, inflow U − V_c(t) with the
 //!   frame acceleration a_c = dV_c/dt: the fluid must feel f_x = −a_c, which moves it along
 //!   without any pressure gradient. Balancing f_x instead would leave p' the gradient −p_h to

@@ -10,7 +10,7 @@ mod vectors;
 
 use crate::boundary::adami2012_walls::interaction_velocities;
 use crate::boundary::cylinder_contact::{push_out_of_body, Body, Contacts};
-use crate::boundary::open_strips::{OpenStrips, StripExchange};
+use crate::boundary::open_strips::{OpenStrips, OutletFace, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
 use crate::geometry::{
     build_initial_particles, Layout, NeighbourList, PairTable, Periodicity, SearchGrid,
@@ -151,6 +151,8 @@ pub(crate) struct Workspace {
     pub residual: Vec<f64>,
     pub p: Vec<f64>,
     pub p_boundary: Vec<f64>,
+    /// The fluid at each outlet particle's face point (`solver.outlet_pressure`).
+    pub outlet_face: OutletFace,
     /// Non-pressure and pressure accelerations.
     pub anp: Vec<[f64; 2]>,
     pub ap: Vec<[f64; 2]>,
@@ -414,7 +416,12 @@ impl Simulation {
         let inflow = self.ramped_inflow();
         if let Some(open) = &mut self.open {
             open.impose_inflow(&mut self.particles, inflow);
-            open.extrapolate_outflow(&mut self.particles, self.periodicity, inflow[0]);
+            open.extrapolate_outflow(
+                &mut self.particles,
+                self.periodicity,
+                inflow[0],
+                &mut self.workspace.outlet_face,
+            );
         }
     }
 

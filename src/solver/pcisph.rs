@@ -34,7 +34,7 @@ use rayon::prelude::*;
 
 use super::vectors::{axpy, copy_into, masked_dot, masked_sum, scale_into};
 use super::{Simulation, Workspace};
-use crate::scene::RelaxationMethod;
+use crate::scene::{OutletPressure, RelaxationMethod};
 
 /// Σ_j |∇W_ij|² + |Σ_j ∇W_ij|² over a full square-lattice neighbourhood of spacing 1 with
 /// h = h_factor (the prototype particle of PCISPH). For spacing d the sums scale as d⁻⁶, which
@@ -107,6 +107,8 @@ struct StepConstants {
     body: [f64; 2],
     /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
     correction: f64,
+    /// `solver.outlet_pressure = "fixed-mean"`: the outlet's pressure follows the face's.
+    outlet_fixed_mean: bool,
 }
 
 /// What one relaxation did.
@@ -172,6 +174,7 @@ impl Simulation {
             rho_rest,
             body,
             correction,
+            outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
         };
         let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum, correction);
         let report = match self.scene.solver.method {
@@ -295,7 +298,7 @@ fn gmres(
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
     set_laplacian_coefficients(ws, ps, dt, constants.correction);
-    pressure_laplacian(ws, ps, body);
+    pressure_laplacian(ws, ps, constants);
     copy_into(f_zero, &ws.laplacian);
     let f_zero: &[f64] = f_zero;
     laplacian_diagonal(ws, ps, diagonal);
@@ -310,7 +313,7 @@ fn gmres(
     let apply = |ws: &mut Workspace, y: &[f64], out: &mut Vec<f64>| {
         ws.p.resize(n, 0.0);
         ws.p.par_iter_mut().zip(y).for_each(|(p, &y)| *p = y);
-        pressure_laplacian(ws, ps, body);
+        pressure_laplacian(ws, ps, constants);
         let f = &ws.laplacian;
         // In a closed box the constant pressure is in the operator's null space: a slight
         // shift of the diagonal makes the system regular without changing its other modes.
@@ -495,8 +498,8 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
 
 /// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
 /// `ws.p`, into `ws.laplacian`.
-fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, body: [f64; 2]) {
-    extrapolate_boundary_pressure(ws, ps, body);
+fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
+    extrapolate_boundary_pressure(ws, ps, c);
     let Workspace {
         operator,
         p,
@@ -780,7 +783,7 @@ fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f
 /// Evaluate the step for the fluid pressures in `ws.p`: boundary pressures, pressure
 /// acceleration, predicted velocities, predicted density and its residual.
 fn evaluate(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
-    extrapolate_boundary_pressure(ws, ps, c.body);
+    extrapolate_boundary_pressure(ws, ps, c);
     pressure_acceleration(ws, ps, c.correction);
     predict_velocities(ws, ps, c.dt);
     predict_density(ws, ps, c.dt, c.rho_rest);
@@ -811,14 +814,17 @@ fn remove_mean_pressure(p: &mut [f64], ps: &Particles) {
 /// Pressure of the boundary particles from their fluid neighbours (Adami et al. 2012):
 /// p_b = (Σ_f p_f W_bf + f · Σ_f ρ_f r_bf W_bf) / Σ_f W_bf, with f the body acceleration of the
 /// fluid in the cylinder's frame. Walls and the inlet get this zero-gradient (hydrostatically
-/// corrected) pressure, the outlet the reference pressure 0; a boundary particle with no fluid
-/// neighbour gets 0.
-fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64; 2]) {
+/// corrected) pressure, the outlet the face's pressure profile less its mean
+/// (`OutletFace::fixed_mean_pressure`; or the reference pressure 0); a boundary particle with no fluid
+/// neighbour gets 0. Linear in the fluid pressures, as the corrector's operator needs.
+fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
+    let body = c.body;
     let Workspace {
         pairs,
         rho_start,
         p,
         p_boundary,
+        outlet_face,
         ..
     } = ws;
     p_boundary.resize(ps.len(), 0.0);
@@ -826,7 +832,8 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64;
     p_boundary.par_iter_mut().enumerate().for_each(|(i, pb)| {
         match ps.kind[i] {
             Kind::Fluid => return,
-            // The outlet holds the reference pressure of an open domain.
+            // The outlet: the face's pressure less its mean (below), or with
+            // `solver.outlet_pressure = "reference"` the reference pressure 0.
             Kind::Outlet => {
                 *pb = 0.0;
                 return;
@@ -850,6 +857,9 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, body: [f64;
             0.0
         };
     });
+    if c.outlet_fixed_mean {
+        outlet_face.fixed_mean_pressure(fluid_p, p_boundary);
+    }
     p.par_iter_mut()
         .zip(p_boundary.par_iter())
         .enumerate()

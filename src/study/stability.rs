@@ -61,7 +61,7 @@ pub fn cases() -> Vec<Case> {
         Case { name: "inflow-reversal", group: "extreme", run: inflow_reversal,
             expectation: "inflow 1 → −1: a clear refusal (the inflow strip cannot turn into an outflow), the state unchanged, the run going on" },
         Case { name: "dipole-through-outlet", group: "extreme", run: dipole_through_outlet,
-            expectation: "a vortex dipole (Lamb–Oseen, Γ = ±3.77, 1 D apart) leaving through the outlet with its jet against the stream, so that fluid runs back in through part of the outlet: stable to the end, density error below the limit, the inflow through the outlet taken in and counted, the mass books closed" },
+            expectation: "a vortex dipole (Lamb–Oseen, Γ = ±3.77, 1 D apart) leaving through the outlet with its jet against the stream, so that fluid runs back in through part of the outlet: stable to the end, density error below the limit, the inflow through the outlet taken in and counted, the mass books closed; with either outlet pressure (solver.outlet_pressure)" },
         Case { name: "frame-acceleration", group: "extreme", run: frame_acceleration,
             expectation: "a = 100 U²/D streamwise with the inflow held (solver.hydrostatic_balance: the far field does not follow the frame): Δt set by the body-force limit 0.25 √(h/a); stable; the mean Fx shifts by the Froude–Krylov force ρ (πD²/4) a within 5 %" },
         Case { name: "long-communication-step", group: "co-simulation", run: long_step,
@@ -597,6 +597,27 @@ fn inflow_reversal(size: Size) -> Result<Outcome, String> {
 /// outlet. The wake of a cylinder sheds such pairs at Re = 1000: the fine-only D/d = 20 run
 /// failed as one left its domain.
 fn dipole_through_outlet(size: Size) -> Result<Outcome, String> {
+    let reference = dipole_run(size, "reference")?;
+    let fixed_mean = dipole_run(size, "fixed-mean")?;
+    let mut figures = reference.figures;
+    figures.extend(
+        fixed_mean
+            .figures
+            .into_iter()
+            .map(|(name, v)| (format!("fixed_mean_{name}"), v)),
+    );
+    Ok(Outcome {
+        passed: reference.passed && fixed_mean.passed,
+        figures,
+        note: format!(
+            "solver.outlet_pressure = \"reference\": {}; \"fixed-mean\": {}",
+            reference.note, fixed_mean.note
+        ),
+    })
+}
+
+/// One run of [`dipole_through_outlet`] with the outlet pressure `outlet_pressure`.
+fn dipole_run(size: Size, outlet_pressure: &str) -> Result<Outcome, String> {
     let (spacing, t_end) = match size {
         Size::Quick => (0.1, 6.0),
         Size::Full => (0.05, 8.0),
@@ -623,6 +644,8 @@ velocity = "inflow"
 [time]
 dt_max = 0.01
 t_end = {t_end}
+[solver]
+outlet_pressure = "{outlet_pressure}"
 "#
     ))
     .map_err(|e| e.to_string())?;
