@@ -300,12 +300,7 @@ impl OpenStrips {
         for i in 0..n {
             match ps.kind[i] {
                 Kind::Inlet if ps.x[i] >= self.x_min => {
-                    let mut fresh: Particle = ps.get(i);
-                    fresh.x -= self.depth;
-                    fresh.p = 0.0;
-                    fresh.rho = rho0;
-                    fresh.apx = 0.0;
-                    fresh.apy = 0.0;
+                    let fresh = copy_at(ps, i, -self.depth, rho0);
                     ps.kind[i] = Kind::Fluid;
                     ex.mass_in += ps.mass[i];
                     ex.entered += 1;
@@ -314,12 +309,7 @@ impl OpenStrips {
                 // Half a diameter inside: a particle at the face, nudged back and forth, does
                 // not switch between fluid and p = 0 boundary at every step.
                 Kind::Outlet if ps.x[i] < self.x_max - 0.5 * ps.diameter[i] => {
-                    let mut fresh: Particle = ps.get(i);
-                    fresh.x += self.depth;
-                    fresh.p = 0.0;
-                    fresh.rho = rho0;
-                    fresh.apx = 0.0;
-                    fresh.apy = 0.0;
+                    let fresh = copy_at(ps, i, self.depth, rho0);
                     ps.kind[i] = Kind::Fluid;
                     ex.mass_in += ps.mass[i];
                     ex.reentered += 1;
@@ -373,6 +363,18 @@ impl OpenStrips {
         }
         ex
     }
+}
+
+/// A strip particle's copy `dx` along x, at rest density, with no pressure or pressure
+/// acceleration of its own: what replaces a strip particle that became fluid.
+fn copy_at(ps: &Particles, i: usize, dx: f64, rho0: f64) -> Particle {
+    let mut fresh: Particle = ps.get(i);
+    fresh.x += dx;
+    fresh.p = 0.0;
+    fresh.rho = rho0;
+    fresh.apx = 0.0;
+    fresh.apy = 0.0;
+    fresh
 }
 
 #[cfg(test)]
