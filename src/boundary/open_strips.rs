@@ -103,6 +103,16 @@ impl OutletFace {
         self.entries.clear();
     }
 
+    /// Row k: its outlet particle and the (fluid particle, weight) entries of its face point.
+    fn row(&self, k: usize) -> (usize, &[(u32, f64)]) {
+        let (i, start) = self.rows[k];
+        let end = self
+            .rows
+            .get(k + 1)
+            .map_or(self.entries.len(), |r| r.1 as usize);
+        (i as usize, &self.entries[start as usize..end])
+    }
+
     /// The `fixed-mean` outlet pressure: each outlet particle with fluid at its face point
     /// gets the Shepard mean of the fluid pressures `p` there minus the mean of those over the
     /// outlet particles, written into `out` (the others keep theirs). Sequential sums, so the
@@ -112,16 +122,10 @@ impl OutletFace {
             return;
         }
         let mut sum = 0.0;
-        for (k, &(i, start)) in self.rows.iter().enumerate() {
-            let end = self
-                .rows
-                .get(k + 1)
-                .map_or(self.entries.len(), |r| r.1 as usize);
-            let value: f64 = self.entries[start as usize..end]
-                .iter()
-                .map(|&(j, w)| w * p[j as usize])
-                .sum();
-            out[i as usize] = value;
+        for k in 0..self.rows.len() {
+            let (i, row) = self.row(k);
+            let value: f64 = row.iter().map(|&(j, w)| w * p[j as usize]).sum();
+            out[i] = value;
             sum += value;
         }
         let mean = sum / self.rows.len() as f64;
@@ -277,12 +281,21 @@ impl OpenStrips {
             if ps.kind[i] != Kind::Outlet {
                 continue;
             }
-            let [sw, su, sv] = face_sums(ps.y[i]);
+            // One visit gives the velocity sums and the pressure row's raw weights.
+            let start = face.entries.len();
+            let [mut sw, mut su, mut sv] = [0.0; 3];
+            at_face.visit(ps.y[i], |c, w| {
+                sw += w;
+                su += w * c.u;
+                sv += w * c.v;
+                face.entries.push((c.j, w));
+            });
             if sw > 0.0 {
                 ps.vx[i] = su / sw + correction;
                 ps.vy[i] = sv / sw;
-                let start = face.entries.len();
-                at_face.visit(ps.y[i], |c, w| face.entries.push((c.j, w / sw)));
+                for entry in &mut face.entries[start..] {
+                    entry.1 /= sw;
+                }
                 face.rows.push((i as u32, start as u32));
             }
         }
@@ -507,13 +520,9 @@ mod tests {
         let mut face = OutletFace::default();
         s.extrapolate_outflow(&mut ps, Periodicity::default(), 1.5, &mut face);
         assert_eq!(face.rows.len(), 4);
-        for (k, &(i, start)) in face.rows.iter().enumerate() {
-            assert_eq!(ps.kind[i as usize], Kind::Outlet);
-            let end = face
-                .rows
-                .get(k + 1)
-                .map_or(face.entries.len(), |r| r.1 as usize);
-            let row = &face.entries[start as usize..end];
+        for k in 0..face.rows.len() {
+            let (i, row) = face.row(k);
+            assert_eq!(ps.kind[i], Kind::Outlet);
             assert!(row.iter().all(|&(j, _)| ps.kind[j as usize] == Kind::Fluid));
             let sum: f64 = row.iter().map(|e| e.1).sum();
             assert!((sum - 1.0).abs() < 1e-12, "{sum}");
