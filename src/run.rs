@@ -455,6 +455,7 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
             open_boundaries: st_times.open_boundaries.as_secs_f64(),
             output: 0.0,
         },
+        packing: *sim.packing(),
         buffers: (!sim.regions().is_empty()).then_some(totals.buffers),
     }
 }

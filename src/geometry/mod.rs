@@ -1,11 +1,14 @@
-//! Space: periodic wrap, the cell-linked neighbour search, and the initial particle layout.
+//! Space: periodic wrap, the cell-linked neighbour search, the initial particle layout and its
+//! packing.
 
 mod layout;
 mod neighbours;
+mod packing;
 mod pairs;
 mod periodic;
 
 pub use layout::{build_initial_particles, Layout};
 pub use neighbours::{GridBounds, NeighbourList, SearchGrid};
+pub use packing::{pack, Packing, PackingReport};
 pub use pairs::{rows_mut, Pair, PairTable};
 pub use periodic::Periodicity;

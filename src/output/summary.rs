@@ -1,5 +1,6 @@
 //! `summary.json`: the figures of a run. Values that could not be measured are `null`, never NaN.
 
+use crate::geometry::PackingReport;
 use crate::multiresolution::BufferTotals;
 use serde::{Deserialize, Serialize};
 
@@ -45,6 +46,9 @@ pub struct Summary {
     pub dt_mean: f64,
     pub vtk_frames: usize,
     pub stage_seconds: StageSeconds,
+    /// What the packing before t = 0 did (`initial.packing_iterations`).
+    #[serde(default)]
+    pub packing: PackingReport,
     /// Splits, merges and the counts of the buffers' rules (multi-resolution scenes only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub buffers: Option<BufferTotals>,

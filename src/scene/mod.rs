@@ -250,11 +250,36 @@ pub enum InitialVelocity {
     TaylorGreen,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Initial {
     #[serde(default)]
     pub velocity: InitialVelocity,
+    /// Largest number of packing moves before t = 0 (`geometry/packing.rs`); 0 keeps the
+    /// layout's positions (the masses are still made consistent with the rest density).
+    #[serde(default = "default_packing_iterations")]
+    pub packing_iterations: usize,
+    /// The moves stop once every free particle's density error is within this.
+    #[serde(default = "default_packing_tolerance")]
+    pub packing_tolerance: f64,
+}
+
+fn default_packing_iterations() -> usize {
+    200
+}
+
+fn default_packing_tolerance() -> f64 {
+    0.02
+}
+
+impl Default for Initial {
+    fn default() -> Self {
+        Initial {
+            velocity: InitialVelocity::default(),
+            packing_iterations: default_packing_iterations(),
+            packing_tolerance: default_packing_tolerance(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -688,6 +713,22 @@ impl Scene {
             return err(
                 "initial.velocity",
                 "\"taylor-green\" needs a domain periodic in x and y".into(),
+            );
+        }
+        finite("initial.packing_tolerance", self.initial.packing_tolerance)?;
+        if self.initial.packing_tolerance <= 0.0 {
+            return err(
+                "initial.packing_tolerance",
+                format!("must be > 0, got {}", self.initial.packing_tolerance),
+            );
+        }
+        if self.initial.packing_iterations > 100_000 {
+            return err(
+                "initial.packing_iterations",
+                format!(
+                    "must be at most 100000, got {}",
+                    self.initial.packing_iterations
+                ),
             );
         }
         finite("body_force[0]", self.body_force[0])?;

@@ -13,7 +13,8 @@ use crate::boundary::cylinder_contact::{push_out_of_body, Body, Contacts};
 use crate::boundary::open_strips::{OpenStrips, OutletFace, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
 use crate::geometry::{
-    build_initial_particles, Layout, NeighbourList, PairTable, Periodicity, SearchGrid,
+    build_initial_particles, pack, GridBounds, Layout, NeighbourList, Packing, PackingReport,
+    PairTable, Periodicity, SearchGrid,
 };
 use crate::multiresolution::rigid_pairs::{move_pair, PairMotion};
 use crate::multiresolution::split_merge::{self, pair_members, BufferExchange};
@@ -200,6 +201,8 @@ pub struct Simulation {
     last_force: Force,
     stage_times: StageTimes,
     workspace: Workspace,
+    /// What the initial packing did.
+    packing: PackingReport,
 }
 
 /// Reorder particles by cell this often (steps), for memory locality.
@@ -254,6 +257,27 @@ impl Simulation {
             )
         });
         let dom = &scene.domain;
+        // The layout's lattices made into one fluid at rest density before t = 0.
+        let packing = pack(
+            &mut particles,
+            SearchGrid {
+                h_max: params.h_max,
+                skin: 0.0,
+                bounds: layout.bounds,
+                periodicity: layout.periodicity,
+            },
+            GridBounds {
+                x_min: dom.x_min,
+                x_max: dom.x_max,
+                y_min: dom.y_min,
+                y_max: dom.y_max,
+            },
+            params.rho_rest,
+            Packing {
+                iterations: scene.initial.packing_iterations,
+                tolerance: scene.initial.packing_tolerance,
+            },
+        );
         particles.rho.iter_mut().for_each(|r| *r = params.rho_rest);
         for i in 0..particles.len() {
             if particles.kind[i] != Kind::Fluid {
@@ -303,6 +327,7 @@ impl Simulation {
             last_force: Force::default(),
             stage_times: StageTimes::default(),
             workspace: Workspace::default(),
+            packing,
             scene: scene.clone(),
         };
         let ramped = sim.ramped_inflow();
@@ -913,6 +938,10 @@ impl Simulation {
     /// Force on the cylinder at the end of the last step (zero without a cylinder).
     pub fn force(&self) -> Force {
         self.last_force
+    }
+    /// What the initial packing did (`geometry/packing.rs`).
+    pub fn packing(&self) -> &PackingReport {
+        &self.packing
     }
     pub fn totals(&self) -> &RunTotals {
         &self.totals

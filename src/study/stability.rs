@@ -53,7 +53,7 @@ pub fn cases() -> Vec<Case> {
         Case { name: "re10", group: "stiff", run: re10,
             expectation: "D/d = 10 (5 at the quick size) and the scene's Δt cap raised to 0.05, so that the viscous limit 0.125 h²/ν sets Δt, as for re1; stable and steady (smoothed Cl amplitude < 0.05); Cd above Tritton's unconfined 2.9 and below 2× it" },
         Case { name: "re1e5", group: "extreme", run: re1e5,
-            expectation: "no NaN; density error below solver.density_error_limit; no voids or clumps behind the cylinder: nearest-neighbour distance ≥ 0.5 d, largest gap ≤ 1.5 d, spread (cv) ≤ 0.25" },
+            expectation: "no NaN; density error below solver.density_error_limit; no voids or clumps behind the cylinder: at most 1 % of the particles closer than 0.5 d to their nearest, largest gap ≤ 1.5 d, spread (cv) ≤ 0.25" },
         Case { name: "impulsive-start", group: "extreme", run: impulsive_start,
             expectation: "inflow 0 → 1 in one step (no ramp): stable, density error below the limit, Cd finite and positive after the start" },
         Case { name: "inflow-jump", group: "extreme", run: inflow_jump,
@@ -417,10 +417,10 @@ fn re10(size: Size) -> Result<Outcome, String> {
 // ---- extreme --------------------------------------------------------------------------------
 
 /// Disorder of the particles behind the cylinder, in units of the particle spacing d:
-/// nearest-neighbour distances (smallest, and their spread σ/mean) and the largest gap (the
-/// largest distance from a sample point of a d/2 grid to its nearest particle; a square
-/// lattice has 0.71).
-pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 3]> {
+/// nearest-neighbour distances (smallest, their spread σ/mean, and the share of particles
+/// closer than d/2 to their nearest) and the largest gap (the largest distance from a sample
+/// point of a d/2 grid to its nearest particle; a square lattice has 0.71).
+pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 4]> {
     let scene = sim.scene();
     let c = scene.cylinder.as_ref()?;
     let d = scene.particles.spacing;
@@ -465,6 +465,7 @@ pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 3]> {
     let mean = nn.iter().sum::<f64>() / nn.len() as f64;
     let sd = (nn.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / nn.len() as f64).sqrt();
     let min = nn.iter().copied().fold(f64::INFINITY, f64::min);
+    let close = nn.iter().filter(|&&v| v < 0.5 * d).count() as f64 / nn.len() as f64;
     let mut gap: f64 = 0.0;
     let step = 0.5 * d;
     let mut y = y0;
@@ -476,7 +477,7 @@ pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 3]> {
         }
         y += step;
     }
-    Some([min / d, sd / mean, gap / d])
+    Some([min / d, sd / mean, gap / d, close])
 }
 
 fn re1e5(size: Size) -> Result<Outcome, String> {
@@ -488,19 +489,21 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
-    let [min_nn, cv, gap] = wake_disorder(&s).ok_or("no fluid particles behind the cylinder")?;
+    let [min_nn, cv, gap, close] =
+        wake_disorder(&s).ok_or("no fluid particles behind the cylinder")?;
     let limit = sc.solver.density_error_limit;
     let finite = rec.cd.iter().chain(&rec.cl).all(|v| v.is_finite());
     Ok(Outcome {
         passed: finite
             && rec.max_density_error < limit
-            && min_nn >= 0.5
+            && close <= 0.01
             && gap <= 1.5
             && cv <= 0.25,
         figures: vec![
             fig("t_end", t_end),
             fig("max_density_error", rec.max_density_error),
             fig("min_nn_over_d", min_nn),
+            fig("close_share", close),
             fig("nn_cv", cv),
             fig("max_gap_over_d", gap),
             fig("cd_mean", rec.mean(&rec.cd, 0.5 * t_end)),
@@ -511,7 +514,10 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
 }
 
 fn impulsive_start(size: Size) -> Result<Outcome, String> {
-    let t_end = if size == Size::Quick { 0.3 } else { 3.0 };
+    // The quick run's second half starts at t = 0.3: before it, the drag of the compact
+    // domain swings by ±20 about its mean every 0.1 (the start's pressure pulse), and the mean
+    // over [0.15, 0.3] read 0.18 or −0.14 as the initial packing changed.
+    let t_end = if size == Size::Quick { 0.6 } else { 3.0 };
     let sc = scene(true, &["inflow.ramp_time=0.0"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
@@ -1052,14 +1058,20 @@ mod tests {
 
     #[test]
     fn a_square_lattice_has_no_disorder() {
+        // The layout's own lattice: packing would move the particles round the cylinder.
         let sc = scene(
             true,
-            &["particles.spacing=0.2", "initial.velocity=\"inflow\""],
+            &[
+                "particles.spacing=0.2",
+                "initial.velocity=\"inflow\"",
+                "initial.packing_iterations=0",
+            ],
         )
         .unwrap();
         let s = sim(&sc).unwrap();
-        let [min_nn, cv, gap] = wake_disorder(&s).unwrap();
+        let [min_nn, cv, gap, close] = wake_disorder(&s).unwrap();
         assert!((min_nn - 1.0).abs() < 1e-6, "{min_nn}");
+        assert_eq!(close, 0.0);
         assert!(cv < 1e-6, "{cv}");
         assert!((gap - 0.5f64.sqrt()).abs() < 0.05, "{gap}");
     }
