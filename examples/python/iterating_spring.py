@@ -70,6 +70,11 @@ from fmpy.fmi2 import (
 
 RHO, DIAMETER, SPEED = 1.0, 1.0, 1.0  # the built-in scenes' reference values
 COLUMNS = ["t", "y", "vy", "ay", "Fy", "iterations"]
+# The cylinder is released at rest from this displacement (D), a free-decay test: the spring's
+# force then drives the coupling from the first step. The packed flow at rest is symmetric to
+# round-off; a cylinder released from y = 0 meets a lift of 1e-9, on which any master converges in
+# one iteration.
+Y0 = 0.1
 
 
 @dataclass
@@ -165,10 +170,10 @@ def _refused(fluid, e):
     return f"the FMU refused the inputs or the step ({e}): {reason}"
 
 
-def run_explicit(fluid, spring, h, t_end, a_max=50.0, y_max=2.0):
+def run_explicit(fluid, spring, h, t_end, a_max=50.0, y_max=2.0, y0=Y0):
     """spring_cylinder.py's loop: inputs of a step from its start, semi-implicit Euler after it."""
     res = Result("explicit")
-    y = vy = ay = 0.0
+    y, vy, ay = y0, 0.0, 0.0
     for _ in range(int(round(t_end / h))):
         t_next = fluid.t + h
         try:
@@ -192,11 +197,11 @@ def run_explicit(fluid, spring, h, t_end, a_max=50.0, y_max=2.0):
 
 
 def run_iterated(fluid, spring, h, t_end, rtol=1e-6, atol=1e-8, max_iter=25, omega0=0.5,
-                 omega_max=1.0, a_max=50.0, y_max=2.0, aitken=True):
+                 omega_max=1.0, a_max=50.0, y_max=2.0, aitken=True, y0=Y0):
     """Strong coupling: per step, iterate frame_ay = a with FMU rollbacks and Aitken relaxation
     (aitken=False: a constant relaxation factor omega0, for comparison)."""
     res = Result("iterated")
-    y = vy = ay = 0.0
+    y, vy, ay = y0, 0.0, 0.0
     omega_last = omega0
     for _ in range(int(round(t_end / h))):
         t0 = fluid.t
@@ -354,6 +359,7 @@ def main(argv=None):
     ap.add_argument("--mass-ratio", type=float, default=0.3, help="m / (rho pi D^2 / 4)")
     ap.add_argument("--reduced-velocity", type=float, default=5.0, help="U / (f_n D)")
     ap.add_argument("--damping-ratio", type=float, default=0.01)
+    ap.add_argument("--y0", type=float, default=Y0, help="the cylinder's displacement at t = 0 (D), released at rest")
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--dt", type=float, default=0.01, help="communication step h")
     ap.add_argument("--scheme", choices=["explicit", "iterated", "both"], default="both")
@@ -378,10 +384,12 @@ def main(argv=None):
         fluid = Fluid(args.fmu, args.scene, args.re, name=scheme, unzipped=unzipped)
         try:
             if scheme == "explicit":
-                res = run_explicit(fluid, spring, args.dt, args.t_end, args.a_max, args.y_max)
+                res = run_explicit(fluid, spring, args.dt, args.t_end, args.a_max, args.y_max,
+                                   y0=args.y0)
             else:
                 res = run_iterated(fluid, spring, args.dt, args.t_end, args.rtol, args.atol,
-                                   args.max_iter, args.omega0, a_max=args.a_max, y_max=args.y_max)
+                                   args.max_iter, args.omega0, a_max=args.a_max, y_max=args.y_max,
+                                   y0=args.y0)
         finally:
             fluid.close()
         results.append(res)

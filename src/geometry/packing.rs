@@ -51,8 +51,8 @@ const MASS_PASSES: usize = 50;
 /// What packing did, for the run's summary.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct PackingReport {
-    /// Largest |ρ/ρ_rest − 1| of a free fluid particle in the layout, after the moves and after
-    /// the masses.
+    /// Largest |ρ/ρ_rest − 1| of a free fluid particle: in the layout, after the moves, and
+    /// after the masses.
     pub error_before: f64,
     pub error_after_moves: f64,
     pub error_after: f64,
@@ -60,9 +60,11 @@ pub struct PackingReport {
     pub moves: usize,
     /// Largest distance one particle was moved, in its diameters.
     pub largest_displacement: f64,
-    /// Largest relative change of one particle's mass.
+    /// Largest relative change of one particle's mass (free or paired).
     pub largest_mass_change: f64,
-    /// Largest |ρ/ρ_rest − 1| of a paired particle (pairs are neither moved nor reweighed).
+    /// Largest |ρ/ρ_rest − 1| of a paired particle at the end. Pairs are not moved, and a
+    /// pair's members share one mass factor, so each member keeps what differs from the
+    /// pair's mean.
     pub paired_error: f64,
     /// Wall time of the packing.
     pub seconds: f64,
@@ -156,13 +158,16 @@ pub fn pack(
     }
     report.moves = moves;
 
-    // The masses, on the final positions (the pairs of the last search).
-    let fluid: Vec<bool> = ps.kind.iter().map(|&k| k == Kind::Fluid).collect();
-    let is_fluid = |i: usize| fluid[i];
+    // The masses, on the final positions (the pairs of the last search). A pair is judged by
+    // its members' mean density, which its one factor can set.
+    let pair_error = |rho: &[f64]| {
+        members
+            .iter()
+            .map(|&[a, b]| (0.5 * (rho[a as usize] + rho[b as usize]) / rho_rest - 1.0).abs())
+            .fold(0.0, f64::max)
+    };
     for _ in 0..MASS_PASSES {
-        let error = largest_error(&rho, &is_fluid);
-        report.error_after = error;
-        if error <= MASS_TOLERANCE {
+        if largest_error(&rho, &is_free).max(pair_error(&rho)) <= MASS_TOLERANCE {
             break;
         }
         for i in 0..n {
@@ -180,8 +185,8 @@ pub fn pack(
         densities(ps, &pairs, &mut rho);
     }
     report.error_after = largest_error(&rho, &is_free);
-    report.paired_error = largest_error(&rho, &|i| fluid[i] && !free[i]);
-    for i in (0..n).filter(|&i| free[i]) {
+    report.paired_error = largest_error(&rho, &|i| ps.kind[i] == Kind::Fluid && !free[i]);
+    for i in (0..n).filter(|&i| ps.kind[i] == Kind::Fluid) {
         let (dx, dy) = per.delta(ps.x[i], ps.y[i], x0[i], y0[i]);
         report.largest_displacement = report
             .largest_displacement

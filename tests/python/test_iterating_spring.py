@@ -93,7 +93,7 @@ def test_iterated_master_converges_for_the_same_parameters():
     # Bounded far below the explicit loop's blow-up.
     assert max(abs(r[3]) for r in res.rows) < 1.0
     # Each accepted step satisfies the implicit structure equation with the fluid's Fy...
-    y_prev = vy_prev = 0.0
+    y_prev, vy_prev = ex.Y0, 0.0  # released at rest from the example's displacement
     for t, y, vy, ay, fy, _ in res.rows:
         assert abs(vy - (vy_prev + H * ay)) < 1e-15
         assert abs(y - (y_prev + H * vy_prev + H * H * ay / 2)) < 1e-15
