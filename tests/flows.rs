@@ -360,10 +360,74 @@ fn a_streamwise_frame_acceleration_adds_its_hydrostatic_pressure_and_froude_kryl
     let felt = scene
         .with_overrides(&["solver.hydrostatic_balance=false".into()])
         .unwrap();
-    let mut sim = Simulation::new(&felt).unwrap();
-    sim.restore_state(&start);
-    sim.set_frame_acceleration(a, 0.0).unwrap();
-    sim.step().unwrap();
-    assert_eq!(sim.hydrostatic_pressure().at(-3.0), 0.0);
-    assert_ne!(sim.particles().vx, still.vx);
+    let step_from_start = |accel: f64| {
+        let mut sim = Simulation::new(&felt).unwrap();
+        sim.restore_state(&start);
+        sim.set_frame_acceleration(accel, 0.0).unwrap();
+        sim.step().unwrap();
+        sim
+    };
+    let (unpushed, pushed) = (step_from_start(0.0), step_from_start(a));
+    // Unbalanced, the frame's acceleration is not in the hydrostatic pressure: what is there
+    // is the bulk flow's (`bulk_flow_acceleration`), the same with and without it.
+    assert_eq!(
+        pushed.hydrostatic_pressure(),
+        unpushed.hydrostatic_pressure()
+    );
+    assert_ne!(pushed.particles().vx, unpushed.particles().vx);
+}
+
+/// Between a prescribed inflow and the outlet, continuity moves the whole column with the
+/// inflow: through the start-up ramp, and within one step of a master's jump of the inflow
+/// (`Simulation::bulk_flow_acceleration`). Without the bulk acceleration, a start at rest
+/// density left the fluid at 0.01 U while a D/d = 20 inflow ramped to 0.19 U.
+#[test]
+fn the_whole_column_follows_the_inflow_through_its_ramp_and_a_jump() {
+    let scene = Scene::load("seed-single")
+        .unwrap()
+        .with_overrides(&["particles.spacing=0.2".into()])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let mean_u = |sim: &Simulation| {
+        let ps = sim.particles();
+        let (mut m, mut p) = (0.0, 0.0);
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                m += ps.mass[i];
+                p += ps.mass[i] * ps.vx[i];
+            }
+        }
+        p / m
+    };
+    let dom = &scene.domain;
+    let area = dom.width() * dom.height();
+    let ratio = area / (area - 0.25 * std::f64::consts::PI);
+    let mut worst = 0.0f64;
+    while sim.time() < 0.5 {
+        let r = sim.step().unwrap();
+        worst = worst.max(r.relaxation.max_error);
+        let u_in = sim.ramped_inflow()[0];
+        // Within 2.5 % of the inflow's speed at the end of its ramp (it lags by at most 1.8 %:
+        // the pressure solve takes back a little of each step's acceleration, which the slow
+        // pull returns).
+        assert!(
+            (mean_u(&sim) - u_in * ratio).abs() < 0.025,
+            "t = {}: mean u {} against the inflow's {u_in}",
+            sim.time(),
+            mean_u(&sim)
+        );
+    }
+    // A master doubles the inflow's target: after one step the column moves at the new speed.
+    let before = sim.ramped_inflow()[0];
+    sim.set_inflow(2.0, 0.0).unwrap();
+    let r = sim.step().unwrap();
+    worst = worst.max(r.relaxation.max_error);
+    let u_in = sim.ramped_inflow()[0];
+    assert!(u_in > 1.5 * before);
+    assert!(
+        (mean_u(&sim) / (u_in * ratio) - 1.0).abs() < 0.05,
+        "mean u {} against the inflow's {u_in}",
+        mean_u(&sim)
+    );
+    assert!(worst < 0.2, "density error {worst}");
 }

@@ -179,6 +179,12 @@ pub struct State {
     pub frame_acceleration: [f64; 2],
     pub totals: RunTotals,
     pub last_force: Force,
+    /// The bulk-flow acceleration of the last step, and the streamwise inflow it brought the
+    /// fluid to ([`Simulation::bulk_flow_acceleration`]).
+    #[serde(default)]
+    pub bulk_acceleration: f64,
+    #[serde(default)]
+    pub bulk_inflow: f64,
 }
 
 /// A 2D incompressible SPH simulation of one scene.
@@ -199,6 +205,12 @@ pub struct Simulation {
     frame_acceleration: [f64; 2],
     totals: RunTotals,
     last_force: Force,
+    /// The uniform streamwise acceleration that keeps the fluid's mean velocity at the inflow's
+    /// this step (0 without an inflow and outflow).
+    bulk_acceleration: f64,
+    /// The streamwise inflow the bulk acceleration has brought the fluid to: the inflow at the
+    /// end of the last step, less what is left of a jump.
+    bulk_inflow: f64,
     stage_times: StageTimes,
     workspace: Workspace,
     /// What the initial packing did.
@@ -207,6 +219,10 @@ pub struct Simulation {
 
 /// Reorder particles by cell this often (steps), for memory locality.
 const SORT_INTERVAL: u64 = 25;
+
+/// Time constant of the bulk flow's pull towards the inflow, in D/U
+/// ([`Simulation::bulk_flow_acceleration`]).
+const BULK_RELAXATION_TIMES: f64 = 1.0;
 
 /// Run `f` on a thread of the current rayon pool. A step makes some six hundred parallel loops;
 /// each one started from a thread outside the pool (a CLI's main thread, an FMU importer's)
@@ -325,6 +341,8 @@ impl Simulation {
             regions: Regions::from_scene(scene),
             particles,
             last_force: Force::default(),
+            bulk_acceleration: 0.0,
+            bulk_inflow: 0.0,
             stage_times: StageTimes::default(),
             workspace: Workspace::default(),
             packing,
@@ -333,6 +351,10 @@ impl Simulation {
         let ramped = sim.ramped_inflow();
         if let Some(open) = &sim.open {
             open.impose_inflow(&mut sim.particles, ramped);
+        }
+        // The bulk flow starts where the fluid is: at rest, or at the inflow.
+        if scene.initial.velocity == InitialVelocity::Inflow {
+            sim.bulk_inflow = ramped[0];
         }
         Ok(sim)
     }
@@ -350,6 +372,8 @@ impl Simulation {
         let t0 = Instant::now();
         let reordered = self.find_neighbours(dt);
         let strip_velocities = self.strip_velocities();
+        let bulk_before = (self.bulk_acceleration, self.bulk_inflow);
+        (self.bulk_acceleration, self.bulk_inflow) = self.bulk_flow_acceleration(dt, stable_dt);
         self.prescribe_strip_velocities();
         let t1 = Instant::now();
         self.extrapolate_wall_velocity();
@@ -358,9 +382,11 @@ impl Simulation {
         let t3 = Instant::now();
         let relaxation = self.relax_density(dt, stable_dt);
         if let Err(e) = self.check_stability(&relaxation) {
-            // Up to here the step changed only the particles' order and the strips'
-            // velocities: undo both, so the state is exactly that of the step's start.
+            // Up to here the step changed only the particles' order, the strips' velocities
+            // and the bulk acceleration: undo them, so the state is exactly that of the
+            // step's start.
             self.restore_strip_velocities(&strip_velocities);
+            (self.bulk_acceleration, self.bulk_inflow) = bulk_before;
             if let Some(order) = reordered {
                 self.particles.unpermute(&order);
             }
@@ -500,11 +526,70 @@ impl Simulation {
     /// `solver.hydrostatic_balance` gives to the hydrostatic pressure (`hydrostatic.rs`).
     fn unbalanced_body_acceleration(&self) -> [f64; 2] {
         let f = self.params.body_acceleration(self.frame_acceleration);
-        if self.balancing_outlet().is_some() {
-            [0.0, f[1]]
+        let streamwise = if self.balancing_outlet().is_some() {
+            0.0
         } else {
-            f
+            f[0]
+        };
+        [streamwise + self.bulk_acceleration, f[1]]
+    }
+
+    /// The uniform streamwise acceleration of the bulk flow this step: the inflow's own change
+    /// since the last step, plus a slow pull of the fluid's mean velocity towards the inflow's.
+    /// It is the domain-long pressure gradient of the bulk flow, given to the fluid as the body
+    /// acceleration it is rather than left to the pressure solve.
+    ///
+    /// Between a prescribed inflow and an outlet whose flux matches it, continuity fixes the
+    /// flux through every cross-section at u_in H, so the fluid's mean streamwise velocity is
+    /// u_in H L / A_fluid at every instant; when u_in changes (the start-up ramp, a master's
+    /// `inflow_u`), the whole column must accelerate at once. The pressure solve's K iterations
+    /// build that mode only over many steps (its residual fell by 1.2–3× in 10 iterations at
+    /// D/d = 20): from a start at rest density (the initial packing) the fluid stayed at 0.01 U
+    /// while the inflow ramped to 0.19 U, piled up at the inlet and failed at t = 0.47.
+    /// * The inflow's own change over the step, u_in(t + Δt) − u_in(t), is known exactly and is
+    ///   given in full: the same acceleration whatever the step's size.
+    /// * A jump a master made between steps (`inflow_u`) is given at the rate of one stable step,
+    ///   so the whole column follows it within Δt_stable, as an incompressible fluid must, and
+    ///   a communication step of 10⁻⁹ reads no 1/h force.
+    /// * The pull, (ū_target − ū)/τ with τ = [`BULK_RELAXATION_TIMES`] × D/U, takes out a drift.
+    ///   It is slow on purpose: the mean velocity jitters by ±0.3 % from step to step (the
+    ///   pressure solve, the strips), and pulled back within one step (τ = Δt) that jitter
+    ///   became a Froude–Krylov force of ±0.5 in Cd.
+    ///
+    /// Its pressure, p_b = −ρ0 a (x − x_max), is reported with the rest (`hydrostatic_pressure`),
+    /// and the cylinder feels its Froude–Krylov force.
+    /// Returns the acceleration and the inflow the fluid is brought to by it.
+    fn bulk_flow_acceleration(&self, dt: f64, stable_dt: f64) -> (f64, f64) {
+        if self.open.is_none() || self.scene.inflow.is_none() || dt <= 0.0 {
+            return (0.0, self.bulk_inflow);
         }
+        let ps = &self.particles;
+        let (mut mass, mut momentum) = (0.0, 0.0);
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                mass += ps.mass[i];
+                momentum += ps.mass[i] * ps.vx[i];
+            }
+        }
+        if mass <= 0.0 {
+            return (0.0, self.bulk_inflow);
+        }
+        let dom = &self.scene.domain;
+        let area = dom.width() * dom.height();
+        let body = self.scene.cylinder.as_ref().map_or(0.0, |c| {
+            0.25 * std::f64::consts::PI * c.diameter * c.diameter
+        });
+        let ratio = area / (area - body);
+        let (u_now, u_end) = (
+            self.ramped_inflow()[0],
+            self.ramped_inflow_at(self.time + dt)[0],
+        );
+        let jump_rate = (u_now - self.bulk_inflow) / dt.max(stable_dt);
+        let brought_to = u_end + (jump_rate * dt - (u_now - self.bulk_inflow));
+        let tau = BULK_RELAXATION_TIMES * self.params.l_ref / self.params.u_ref;
+        let change = ((u_end - u_now) / dt + jump_rate) * ratio;
+        let pull = (u_now * ratio - momentum / mass) / tau.max(dt);
+        (change + pull, brought_to)
     }
 
     /// The outlet that holds the hydrostatic pressure's level, when `solver.hydrostatic_balance`
@@ -518,14 +603,17 @@ impl Simulation {
     /// The hydrostatic pressure that balances the streamwise body acceleration under
     /// `solver.hydrostatic_balance` (zero otherwise): the particles carry the rest, p' = p − p_h.
     pub fn hydrostatic_pressure(&self) -> HydrostaticPressure {
-        match self.balancing_outlet() {
-            Some(open) => HydrostaticPressure {
-                // The fluid's density ρ0 (mass per area), not the summation density at rest.
-                gradient: self.params.rho0
-                    * self.params.body_acceleration(self.frame_acceleration)[0],
-                x_ref: open.x_max,
-            },
-            None => HydrostaticPressure::default(),
+        let Some(open) = &self.open else {
+            return HydrostaticPressure::default();
+        };
+        // The fluid's density ρ0 (mass per area), not the summation density at rest.
+        let balanced = match self.balancing_outlet() {
+            Some(_) => self.params.body_acceleration(self.frame_acceleration)[0],
+            None => 0.0,
+        };
+        HydrostaticPressure {
+            gradient: self.params.rho0 * (balanced - self.bulk_acceleration),
+            x_ref: open.x_max,
         }
     }
 
@@ -871,16 +959,21 @@ impl Simulation {
     /// The inflow at the current time, after the start-up ramp and with the scene's cross-stream
     /// kick (if any) added.
     pub fn ramped_inflow(&self) -> [f64; 2] {
+        self.ramped_inflow_at(self.time)
+    }
+
+    /// The inflow at time `t` with the present target (u, v).
+    fn ramped_inflow_at(&self, t: f64) -> [f64; 2] {
         let inflow = self.scene.inflow.as_ref();
         let ramp = inflow.map_or(0.0, |f| f.ramp_time);
-        let factor = if ramp > 0.0 && self.time < ramp {
-            0.5 * (1.0 - (std::f64::consts::PI * self.time / ramp).cos())
+        let factor = if ramp > 0.0 && t < ramp {
+            0.5 * (1.0 - (std::f64::consts::PI * t / ramp).cos())
         } else {
             1.0
         };
         let kick = inflow
             .and_then(|f| f.kick.as_ref())
-            .map_or(0.0, |k| k.velocity(self.time));
+            .map_or(0.0, |k| k.velocity(t));
         [self.inflow[0] * factor, self.inflow[1] * factor + kick]
     }
 
@@ -895,6 +988,8 @@ impl Simulation {
             frame_acceleration: self.frame_acceleration,
             totals: self.totals,
             last_force: self.last_force,
+            bulk_acceleration: self.bulk_acceleration,
+            bulk_inflow: self.bulk_inflow,
         }
     }
 
@@ -906,6 +1001,8 @@ impl Simulation {
         self.frame_acceleration = state.frame_acceleration;
         self.totals = state.totals;
         self.last_force = state.last_force;
+        self.bulk_acceleration = state.bulk_acceleration;
+        self.bulk_inflow = state.bulk_inflow;
         // Scratch memory only: every step rebuilds what it needs from the state.
         self.workspace = Workspace::default();
     }

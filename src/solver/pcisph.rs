@@ -105,6 +105,9 @@ struct StepConstants {
     rho_rest: f64,
     /// The body acceleration the fluid feels (`Simulation::unbalanced_body_acceleration`).
     body: [f64; 2],
+    /// The bulk flow's streamwise acceleration, which the inflow strip shares with the fluid
+    /// (`Simulation::bulk_flow_acceleration`): the strip is no wall the fluid is pressed against.
+    bulk: f64,
     /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
     correction: f64,
     /// `solver.outlet_pressure = "fixed-mean"`: the outlet's pressure follows the face's.
@@ -173,6 +176,7 @@ impl Simulation {
             dt,
             rho_rest,
             body,
+            bulk: self.bulk_acceleration,
             correction,
             outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
         };
@@ -851,8 +855,14 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, c: StepCons
             srx += rho_start[j] * q.dx() * q.w();
             sry += rho_start[j] * q.dy() * q.w();
         }
+        // The inflow strip accelerates with the bulk flow: only the rest presses on it.
+        let fx = if ps.kind[i] == Kind::Inlet {
+            body[0] - c.bulk
+        } else {
+            body[0]
+        };
         *pb = if sw > 0.0 {
-            (sp + body[0] * srx + body[1] * sry) / sw
+            (sp + fx * srx + body[1] * sry) / sw
         } else {
             0.0
         };
