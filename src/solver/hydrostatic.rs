@@ -27,6 +27,9 @@
 //! stays a body force.
 
 /// p_h(x) = ρ0 f_x (x − x_max); zero without an outlet or a streamwise body acceleration.
+/// `Simulation::hydrostatic_pressure` adds the bulk flow's share, −ρ0 a_b (x − x_max): the
+/// uniform acceleration the fluid gets so that the whole column follows the inflow
+/// (`Simulation::bulk_flow_acceleration`), which is the same kind of known linear pressure.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct HydrostaticPressure {
     /// ∂p_h/∂x = ρ0 f_x.

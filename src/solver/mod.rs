@@ -600,8 +600,9 @@ impl Simulation {
             .filter(|_| self.scene.solver.hydrostatic_balance)
     }
 
-    /// The hydrostatic pressure that balances the streamwise body acceleration under
-    /// `solver.hydrostatic_balance` (zero otherwise): the particles carry the rest, p' = p − p_h.
+    /// The known linear part of the pressure, which the particles do not carry (p' = p − p_h):
+    /// the bulk flow's (−ρ0 a_b (x − x_max), [`Self::bulk_flow_acceleration`]) and, under
+    /// `solver.hydrostatic_balance`, the one that balances the streamwise body acceleration.
     pub fn hydrostatic_pressure(&self) -> HydrostaticPressure {
         let Some(open) = &self.open else {
             return HydrostaticPressure::default();
@@ -782,7 +783,8 @@ impl Simulation {
 
     /// Write the relaxed end-of-step state into the particles; returns the force on the
     /// cylinder, which includes the momentum `contact_impulse` the contact rule took from the
-    /// fluid in this step and the Froude–Krylov force of the hydrostatic pressure, if balanced.
+    /// fluid in this step and the Froude–Krylov force of the hydrostatic pressure (the bulk
+    /// flow's, and a balanced body force's).
     fn commit_relaxed_state(&mut self, dt: f64, contact_impulse: [f64; 2]) -> Force {
         let hydrostatic = self.hydrostatic_pressure();
         let ws = &self.workspace;
