@@ -93,13 +93,9 @@ pub fn pack(
     let per = grid.periodicity;
 
     let densities = |ps: &Particles, pairs: &PairTable, rho: &mut [f64]| {
-        rho.par_iter_mut().enumerate().for_each(|(i, r)| {
-            *r = pairs
-                .of(i)
-                .iter()
-                .map(|p| ps.mass[p.j as usize] * p.w())
-                .sum();
-        });
+        rho.par_iter_mut()
+            .enumerate()
+            .for_each(|(i, r)| *r = pairs.summation_density(i, &ps.mass));
     };
     let largest_error = |rho: &[f64], which: &dyn Fn(usize) -> bool| {
         (0..n)

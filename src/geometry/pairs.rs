@@ -99,6 +99,12 @@ impl PairTable {
         &self.chunks[i / ROWS_PER_CHUNK][s as usize..e as usize]
     }
 
+    /// Summation density of particle i, Σ_j m_j W_ij over its row (i itself included).
+    #[inline]
+    pub fn summation_density(&self, i: usize, mass: &[f64]) -> f64 {
+        self.of(i).iter().map(|q| mass[q.j as usize] * q.w()).sum()
+    }
+
     /// Number of interacting pairs (self pairs included).
     pub fn len(&self) -> usize {
         self.len

@@ -665,11 +665,7 @@ fn set_density_targets(
     target_change.resize(n, 0.0);
     rho_start.par_iter_mut().enumerate().for_each(|(i, rs)| {
         *rs = if ps.kind[i] == Kind::Fluid {
-            pairs
-                .of(i)
-                .iter()
-                .map(|q| ps.mass[q.j as usize] * q.w())
-                .sum()
+            pairs.summation_density(i, &ps.mass)
         } else {
             rho_rest
         };
