@@ -1068,6 +1068,25 @@ mod tests {
     }
 
     #[test]
+    fn bad_packing_values_are_named() {
+        let scene = Scene::load("seed").unwrap();
+        for set in [
+            "initial.packing_tolerance=0.0",
+            "initial.packing_tolerance=-0.1",
+            "initial.packing_tolerance=nan",
+            "initial.packing_iterations=100001",
+        ] {
+            let e = scene.with_overrides(&[set.into()]).unwrap_err();
+            let key = set.split('=').next().unwrap();
+            assert_eq!(e.key, key, "{set}: {e}");
+        }
+        let ok = scene
+            .with_overrides(&["initial.packing_iterations=0".into()])
+            .unwrap();
+        assert_eq!(ok.initial.packing_iterations, 0);
+    }
+
+    #[test]
     fn overrides_change_values_and_reject_unknown_keys() {
         let scene = Scene::load("seed-single").unwrap();
         let s = scene
