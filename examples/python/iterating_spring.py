@@ -33,7 +33,8 @@ With the mass ratio m* = m / (rho pi D^2 / 4):
 
   With a constant frame_ay over the step the frame's velocity changes by exactly h a =
   vy_{n+1} - vy_n, so the fluid and the structure agree on the kinematics. The structure's answer
-  a~ is compared with the guess a; while |a~ - a| > max(rtol |a~|, atol) the FMU state is set back
+  a~ is compared with the guess a; while |a~ - a| > max(rtol |a~|, atol) (by default 1e-5 and
+  1e-6 U^2/D, above what the fluid resolves: see RTOL below) the FMU state is set back
   (fmi2SetFMUstate) and the step is repeated with a <- a + omega (a~ - a), omega by Aitken's
   dynamic relaxation (Kuettler & Wall 2008): omega_{i+1} = -omega_i r_i (r_{i+1} - r_i) /
   (r_{i+1} - r_i)^2 with r = a~ - a; the first omega of a step is |omega| of the previous step's
@@ -75,6 +76,12 @@ COLUMNS = ["t", "y", "vy", "ay", "Fy", "iterations"]
 # round-off; a cylinder released from y = 0 meets a lift of 1e-9, on which any master converges in
 # one iteration.
 Y0 = 0.1
+# The iteration's default tolerances, |a~ - a| <= max(RTOL |a~|, ATOL), sit above what the fluid
+# resolves. Its pair data are single precision (7 digits), so Fy of a step, smooth in the step's
+# frame_ay down to relative changes of 1e-4, is rough below 1e-5: changes of 1e-6 in a move Fy by
+# +-6e-8 at random (measured at h = 0.05, m* = 0.3, a = 0.035), which is a~ to about 3e-7 U^2/D.
+# A tighter tolerance (1e-6, 1e-8 before) stalls there for 25 iterations at h >= 0.02.
+RTOL, ATOL = 1e-5, 1e-6
 
 
 @dataclass
@@ -196,7 +203,7 @@ def run_explicit(fluid, spring, h, t_end, a_max=50.0, y_max=2.0, y0=Y0):
     return res
 
 
-def run_iterated(fluid, spring, h, t_end, rtol=1e-6, atol=1e-8, max_iter=25, omega0=0.5,
+def run_iterated(fluid, spring, h, t_end, rtol=RTOL, atol=ATOL, max_iter=25, omega0=0.5,
                  omega_max=1.0, a_max=50.0, y_max=2.0, aitken=True, y0=Y0):
     """Strong coupling: per step, iterate frame_ay = a with FMU rollbacks and Aitken relaxation
     (aitken=False: a constant relaxation factor omega0, for comparison)."""
@@ -363,8 +370,8 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--dt", type=float, default=0.01, help="communication step h")
     ap.add_argument("--scheme", choices=["explicit", "iterated", "both"], default="both")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="iterated: relative tolerance on a")
-    ap.add_argument("--atol", type=float, default=1e-8, help="iterated: absolute tolerance on a (U²/D)")
+    ap.add_argument("--rtol", type=float, default=RTOL, help="iterated: relative tolerance on a")
+    ap.add_argument("--atol", type=float, default=ATOL, help="iterated: absolute tolerance on a (U²/D)")
     ap.add_argument("--max-iter", type=int, default=25, help="iterated: iterations per step at most")
     ap.add_argument("--omega0", type=float, default=0.5, help="iterated: first relaxation factor")
     ap.add_argument("--a-max", type=float, default=50.0, help="divergence bound on |ay| (U²/D)")

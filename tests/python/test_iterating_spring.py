@@ -100,7 +100,7 @@ def test_iterated_master_converges_for_the_same_parameters():
         assert abs(spring.m * ay + spring.c * vy + spring.k * y - fy) < 1e-12
         y_prev, vy_prev = y, vy
     # ...and its interface error is within the tolerance.
-    assert all(r <= max(1e-6 * abs(row[3]), 1e-8) for r, row in zip(res.residuals, res.rows))
+    assert all(r <= max(ex.RTOL * abs(row[3]), ex.ATOL) for r, row in zip(res.residuals, res.rows))
 
 
 def test_iterated_solution_does_not_depend_on_the_relaxation():
@@ -111,12 +111,13 @@ def test_iterated_solution_does_not_depend_on_the_relaxation():
     assert sum(constant.iterations()) > sum(aitken.iterations())
     allowed = 0.0
     for a, c in zip(aitken.rows, constant.rows):
-        # Each step stops within its tolerance max(rtol |a|, atol) (1e-6, 1e-8) of its fixed
+        # Each step stops within its tolerance max(rtol |a|, atol) (ex.RTOL, ex.ATOL) of its fixed
         # point, and the two trajectories' differences carry over to the next steps through the
         # fluid's state: allow the sum of the tolerances of the steps taken so far. A step with a
-        # large |a| leaves a difference that a later step with a small |a| inherits (measured:
-        # 1.5e-7 at step 9, where |a| = 0.0028, after |a| = 0.13 at step 3; the sum is 3.8e-7).
-        allowed += max(1e-6 * abs(a[3]), 1e-8)
+        # large |a| leaves a difference that a later step with a small |a| inherits (measured
+        # with the tolerances 1e-6, 1e-8 of before: 1.5e-7 at step 9, where |a| = 0.0028, after
+        # |a| = 0.13 at step 3; the sum was 3.8e-7).
+        allowed += max(ex.RTOL * abs(a[3]), ex.ATOL)
         assert abs(a[3] - c[3]) <= allowed, (a, c, allowed)
         assert abs(a[1] - c[1]) <= 1e-9, (a, c)
 
