@@ -407,7 +407,7 @@ fn gmres(
             g[k + 1] = -sn[k] * g[k];
             g[k] *= cs[k];
             done = k + 1;
-            if std::env::var("KARMAN_DEBUG").is_ok() {
+            if debug_residuals() {
                 eprintln!(
                     "gmres {}: |r| {:.3e} (from {beta:.3e})",
                     k + 1,
@@ -444,6 +444,13 @@ fn gmres(
         iterations: done,
         ..Relaxation::default()
     }
+}
+
+/// `KARMAN_DEBUG` set: GMRES prints its residual after every iteration (a diagnostic for solver
+/// work, read once per process rather than in the iteration loop).
+fn debug_residuals() -> bool {
+    static DEBUG: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DEBUG.get_or_init(|| std::env::var_os("KARMAN_DEBUG").is_some())
 }
 
 /// The vectors of the GMRES corrector, kept in the workspace between steps so that a step
