@@ -40,13 +40,13 @@ def fluid(name="karman"):
     return ex.Fluid(FMU, "small.toml", 100.0, name=name, unzipped=_unzipped)
 
 
-def run(scheme, mass_ratio=0.3, t_end=0.3, **kw):
+def run(scheme, mass_ratio=0.3, t_end=0.3, h=H, **kw):
     f = fluid(scheme)
     try:
         spring = ex.Spring(mass_ratio)
         if scheme == "explicit":
-            return ex.run_explicit(f, spring, H, t_end, a_max=A_MAX, **kw), spring
-        return ex.run_iterated(f, spring, H, t_end, a_max=A_MAX, **kw), spring
+            return ex.run_explicit(f, spring, h, t_end, a_max=A_MAX, **kw), spring
+        return ex.run_iterated(f, spring, h, t_end, a_max=A_MAX, **kw), spring
     finally:
         f.close()
 
@@ -101,6 +101,22 @@ def test_iterated_master_converges_for_the_same_parameters():
         y_prev, vy_prev = y, vy
     # ...and its interface error is within the tolerance.
     assert all(r <= max(ex.RTOL * abs(row[3]), ex.ATOL) for r, row in zip(res.residuals, res.rows))
+
+
+def test_iterated_master_converges_over_long_communication_steps():
+    # h = 0.05, five fluid steps per communication step: the explicit loop diverges by t = 0.3
+    # here as well, and every iterated step converges within the default tolerances. (With a
+    # tolerance below the fluid's resolution, 1e-6 |a| and 1e-8, the steps ending at t = 0.1 and
+    # 0.2 stalled for 25 iterations: docs/stability.md.)
+    explicit, _ = run("explicit", t_end=0.5, h=0.05)
+    assert explicit.stopped.startswith("|ay| = ") and explicit.t_stop <= 0.35, explicit.stopped
+    res, _ = run("iterated", t_end=0.5, h=0.05)
+    assert res.finished, res.stopped
+    assert res.unconverged == [] and len(res.rows) == 10 and all_finite(res.rows)
+    its = res.iterations()
+    assert max(its) <= 8 and sum(its) / len(its) <= 6, its
+    assert all(r <= max(ex.RTOL * abs(row[3]), ex.ATOL) for r, row in zip(res.residuals, res.rows))
+    assert max(abs(r[3]) for r in res.rows) < 1.0
 
 
 def test_iterated_solution_does_not_depend_on_the_relaxation():
