@@ -77,9 +77,10 @@ COLUMNS = ["t", "y", "vy", "ay", "Fy", "iterations"]
 # one iteration.
 Y0 = 0.1
 # The iteration's default tolerances, |a~ - a| <= max(RTOL |a~|, ATOL), sit above what the fluid
-# resolves. Its pair data are single precision (7 digits), so Fy of a step, smooth in the step's
-# frame_ay down to relative changes of 1e-4, is rough below 1e-5: changes of 1e-6 in a move Fy by
-# +-6e-8 at random (measured at h = 0.05, m* = 0.3, a = 0.035), which is a~ to about 3e-7 U^2/D.
+# resolves. Fy of a step is smooth in the step's frame_ay down to relative changes of 1e-4 and
+# rough below 1e-5: changes of 1e-6 in a move Fy by +-6e-8 at random (measured at h = 0.05,
+# m* = 0.3, a = 0.035), which is a~ to about 3e-7 U^2/D. (Most likely the solver's single-precision
+# pair data, 7 digits.)
 # A tighter tolerance (1e-6, 1e-8 before) stalls there for 25 iterations at h >= 0.02.
 RTOL, ATOL = 1e-5, 1e-6
 
