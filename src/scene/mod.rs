@@ -162,6 +162,13 @@ pub struct Cylinder {
     pub wall_layers: usize,
 }
 
+impl Cylinder {
+    /// The cross-section's area, πD²/4.
+    pub fn area(&self) -> f64 {
+        0.25 * std::f64::consts::PI * self.diameter * self.diameter
+    }
+}
+
 /// A buffer between two resolutions (the seed's §2.2): a band of width `width` inside a
 /// rectangle with rounded corners. The rectangle is the buffer's boundary with the coarser
 /// region; ε, the distance into the buffer, is measured from it (in the corners from the

@@ -48,9 +48,10 @@ impl HydrostaticPressure {
         }
     }
 
-    /// −∮ p_h n dS over a cylinder of this diameter: −∂p_h/∂x π D²/4 along x.
-    pub fn froude_krylov_force(&self, diameter: f64) -> f64 {
-        -self.gradient * std::f64::consts::PI * 0.25 * diameter * diameter
+    /// −∮ p_h n dS over a body of this cross-section `area` (πD²/4 for the cylinder,
+    /// `Cylinder::area`): −∂p_h/∂x · area along x.
+    pub fn froude_krylov_force(&self, area: f64) -> f64 {
+        -self.gradient * area
     }
 }
 
@@ -67,6 +68,10 @@ mod tests {
         assert_eq!(p.at(6.0), 0.0);
         assert_eq!(p.at(-3.0), 900.0);
         assert_eq!(HydrostaticPressure::default().at(-3.0), 0.0);
-        assert!((p.froude_krylov_force(1.0) - 25.0 * std::f64::consts::PI).abs() < 1e-12);
+        assert!(
+            (p.froude_krylov_force(0.25 * std::f64::consts::PI) - 25.0 * std::f64::consts::PI)
+                .abs()
+                < 1e-12
+        );
     }
 }

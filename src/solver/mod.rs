@@ -576,9 +576,7 @@ impl Simulation {
         }
         let dom = &self.scene.domain;
         let area = dom.width() * dom.height();
-        let body = self.scene.cylinder.as_ref().map_or(0.0, |c| {
-            0.25 * std::f64::consts::PI * c.diameter * c.diameter
-        });
+        let body = self.scene.cylinder.as_ref().map_or(0.0, |c| c.area());
         let ratio = area / (area - body);
         let (u_now, u_end) = (
             self.ramped_inflow()[0],
@@ -824,7 +822,7 @@ impl Simulation {
                 self.scene.particles.spacing,
                 &ws.av_wall,
                 [
-                    contact_impulse[0] / dt + hydrostatic.froude_krylov_force(c.diameter),
+                    contact_impulse[0] / dt + hydrostatic.froude_krylov_force(c.area()),
                     contact_impulse[1] / dt,
                 ],
                 self.params.rho0,
