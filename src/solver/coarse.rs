@@ -6,6 +6,7 @@
 //! start, a ramp of the inflow — which a Krylov method on the point part alone needs hundreds
 //! of iterations to build.
 
+use super::band_lu::BandLu;
 use super::pcisph::SparseOperator;
 use crate::geometry::{GridBounds, Periodicity};
 use crate::particles::{Kind, Particles};
@@ -28,7 +29,17 @@ pub struct CoarseLevel {
     members: Vec<u32>,
     /// The coarse operator's rows before factorisation (scratch).
     rows: Vec<f64>,
-    lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    factors: Factors,
+}
+
+/// The coarse operator factorised: as a band where it is one (every grid with a
+/// non-periodic long axis), densely with pivoting otherwise.
+#[derive(Debug, Clone, Default)]
+enum Factors {
+    #[default]
+    None,
+    Band(BandLu),
+    Dense(nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>),
 }
 
 impl CoarseLevel {
@@ -54,7 +65,13 @@ impl CoarseLevel {
                 // For c ≥ 0 the cast truncates, which is the floor (and NaN maps to 0).
                 let cx = (((x - x0) / w).max(0.0) as usize).min(nx - 1);
                 let cy = (((y - y0) / h).max(0.0) as usize).min(ny - 1);
-                cy * nx + cx
+                // Numbered along the longer axis: the operator is then a band of half-width
+                // about twice the shorter axis's cells.
+                if nx >= ny {
+                    cx * ny + cy
+                } else {
+                    cy * nx + cx
+                }
             }));
         // Counting sort of the particles by cell.
         let nc = nx * ny;
@@ -111,27 +128,38 @@ impl CoarseLevel {
                     }
                 }
             });
-        let mut a = DMatrix::<f64>::from_fn(nc, nc, |r, c| rows[r * nc + c]);
-        self.rows = rows;
         let scale = (0..nc)
-            .map(|c| a[(c, c)].abs())
+            .map(|c| rows[c * nc + c].abs())
             .fold(0.0, f64::max)
             .max(1e-300);
         for c in 0..nc {
-            if a[(c, c)] == 0.0 {
+            let diagonal = &mut rows[c * nc + c];
+            if *diagonal == 0.0 {
                 // A cell without fluid (or whose fluid has no outside coupling): keep the
                 // system regular.
-                a[(c, c)] = scale;
+                *diagonal = scale;
             } else if closed {
-                a[(c, c)] *= 1.0 + 1e-6;
+                *diagonal *= 1.0 + 1e-6;
             }
         }
-        self.lu = Some(a.lu());
+        let band = BandLu::half_width(&rows, nc);
+        let mut lu = match std::mem::take(&mut self.factors) {
+            Factors::Band(lu) => lu,
+            _ => BandLu::default(),
+        };
+        self.factors = if 4 * band <= nc && lu.factorise(&rows, nc, band) {
+            Factors::Band(lu)
+        } else {
+            Factors::Dense(DMatrix::from_row_slice(nc, nc, &rows).lu())
+        };
+        self.rows = rows;
     }
 
     /// Coarse correction P A_c⁻¹ Pᵀ r, added to `out`.
     pub fn add_correction(&self, r: &[f64], out: &mut [f64]) {
-        let Some(lu) = &self.lu else { return };
+        if matches!(self.factors, Factors::None) {
+            return;
+        }
         let nc = self.nx * self.ny;
         // Restriction: each cell's sum over its members in index order (in parallel, the same
         // sums as one pass over the particles).
@@ -143,13 +171,22 @@ impl CoarseLevel {
                     .fold(0.0, |acc, &i| acc + r[i as usize])
             })
             .collect();
-        let rc = DVector::<f64>::from_vec(sums);
-        if let Some(xc) = lu.solve(&rc) {
-            out.par_iter_mut().zip(&self.cell_of).for_each(|(o, &c)| {
-                if c != usize::MAX && xc[c].is_finite() {
-                    *o += xc[c];
-                }
-            });
-        }
+        let xc = match &self.factors {
+            Factors::Band(lu) => {
+                let mut x = sums;
+                lu.solve(&mut x);
+                x
+            }
+            Factors::Dense(lu) => match lu.solve(&DVector::from_vec(sums)) {
+                Some(x) => x.as_slice().to_vec(),
+                None => return,
+            },
+            Factors::None => return,
+        };
+        out.par_iter_mut().zip(&self.cell_of).for_each(|(o, &c)| {
+            if c != usize::MAX && xc[c].is_finite() {
+                *o += xc[c];
+            }
+        });
     }
 }

@@ -1,5 +1,6 @@
 //! The simulation: state, the step, and the co-simulation controls (inflow, frame acceleration).
 
+mod band_lu;
 mod coarse;
 pub mod hydrostatic;
 mod lind2012_shifting;
