@@ -10,5 +10,6 @@ mod periodic;
 pub use layout::{build_initial_particles, Layout};
 pub use neighbours::{GridBounds, NeighbourList, SearchGrid};
 pub use packing::{pack, Packing, PackingReport};
-pub use pairs::{rows_mut, Pair, PairTable};
+pub(crate) use pairs::ROWS_PER_CHUNK;
+pub use pairs::{Pair, PairTable};
 pub use periodic::Periodicity;

@@ -60,7 +60,7 @@ impl Pair {
 }
 
 /// Particles per chunk of the table: the neighbour search fills one chunk per task.
-pub(super) const ROWS_PER_CHUNK: usize = 256;
+pub(crate) const ROWS_PER_CHUNK: usize = 256;
 
 /// The pairs of every particle, row after row without gaps, in chunks of [`ROWS_PER_CHUNK`]
 /// consecutive particles: the loops over pairs stream through memory, and a strided layout's
@@ -113,15 +113,4 @@ impl PairTable {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-}
-
-/// The rows of a compressed-row table as disjoint mutable slices.
-pub fn rows_mut<'a, T>(start: &[usize], mut rest: &'a mut [T]) -> Vec<&'a mut [T]> {
-    let mut rows = Vec::with_capacity(start.len().saturating_sub(1));
-    for w in start.windows(2) {
-        let (row, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
-        rows.push(row);
-        rest = tail;
-    }
-    rows
 }

@@ -28,11 +28,12 @@
 //!   uniform pressure exerts no force, so the negative pressure of the wake cannot pull
 //!   particles together (tensile instability).
 
+use crate::geometry::ROWS_PER_CHUNK;
 use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
-use super::vectors::{axpy, copy_into, masked_dot, masked_sum, scale_into};
+use super::vectors::{axpy, axpy_then_dot, copy_into, masked_dot, masked_sum, scale_into};
 use super::{Simulation, Workspace};
 use crate::scene::{OutletPressure, RelaxationMethod};
 
@@ -381,13 +382,15 @@ fn gmres(
             precondition(&basis[k], z);
             apply(ws, z, w);
             std::mem::swap(&mut directions[k], z);
-            // Modified Gram–Schmidt.
-            for (m, v) in basis.iter().take(k + 1).enumerate() {
-                let h = dot(w, v);
+            // Modified Gram–Schmidt, each projection's removal fused with the next one's dot
+            // product (one pass over w for both, the same arithmetic), the last with |w|².
+            let mut h = dot(w, &basis[0]);
+            for m in 0..=k {
                 hess[m][k] = h;
-                axpy(w, -h, v);
+                let next = (m < k).then(|| &basis[m + 1][..]);
+                h = axpy_then_dot(w, -h, &basis[m], next, fluid);
             }
-            let h_next = norm(w);
+            let h_next = h.sqrt();
             hess[k + 1][k] = h_next;
             // Previous Givens rotations, then a new one that zeroes hess[k+1][k].
             for m in 0..k {
@@ -526,15 +529,17 @@ fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
 /// traffic.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct SparseOperator {
-    start: Vec<usize>,
-    cols: Vec<u32>,
-    vals: Vec<f32>,
+    /// Row i is `cols[c][rows[i][0]..rows[i][1]]` (and `vals` alike), c = i / ROWS_PER_CHUNK:
+    /// the pair table's chunks, so that each task fills its rows in one pass, without a
+    /// counting pass and a serial running sum over all rows first.
+    cols: Vec<Vec<u32>>,
+    vals: Vec<Vec<f32>>,
+    rows: Vec<[u32; 2]>,
     row_sum: Vec<f64>,
 }
 
 impl SparseOperator {
-    /// Rows of the pairs that `couples`, with their `coefficient`; both passes (count, fill) in
-    /// parallel, the coefficient computed once per pair.
+    /// Rows of the pairs that `couples`, with their `coefficient`, in parallel by chunk of rows.
     fn build(
         &mut self,
         n: usize,
@@ -542,42 +547,41 @@ impl SparseOperator {
         couples: impl Fn(usize, &crate::geometry::Pair) -> bool + Sync,
         coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
     ) {
-        // Row lengths into start[1..], then their running sum.
-        self.start.clear();
-        self.start.resize(n + 1, 0);
-        self.start[1..]
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, c)| {
-                *c = pairs.of(i).iter().filter(|q| couples(i, q)).count();
-            });
-        for i in 0..n {
-            self.start[i + 1] += self.start[i];
-        }
-        let at = self.start[n];
-        self.cols.resize(at, 0);
-        self.vals.resize(at, 0.0);
+        let chunks = n.div_ceil(ROWS_PER_CHUNK);
+        self.cols.resize_with(chunks, Vec::new);
+        self.vals.resize_with(chunks, Vec::new);
+        self.rows.resize(n, [0; 2]);
         self.row_sum.resize(n, 0.0);
-        let cols = crate::geometry::rows_mut(&self.start, &mut self.cols);
-        let vals = crate::geometry::rows_mut(&self.start, &mut self.vals);
-        (cols, vals, &mut self.row_sum)
-            .into_par_iter()
+        self.cols
+            .par_iter_mut()
+            .zip(self.vals.par_iter_mut())
+            .zip(self.rows.par_chunks_mut(ROWS_PER_CHUNK))
+            .zip(self.row_sum.par_chunks_mut(ROWS_PER_CHUNK))
             .enumerate()
-            .for_each(|(i, (cols, vals, sum))| {
-                *sum = 0.0;
-                for (k, q) in pairs.of(i).iter().filter(|q| couples(i, q)).enumerate() {
-                    let c = coefficient(i, q) as f32;
-                    cols[k] = q.j;
-                    vals[k] = c;
-                    *sum += c as f64;
+            .for_each(|(c, (((cols, vals), rows), sums))| {
+                cols.clear();
+                vals.clear();
+                for (l, (row, sum)) in rows.iter_mut().zip(sums).enumerate() {
+                    let i = c * ROWS_PER_CHUNK + l;
+                    let first = cols.len() as u32;
+                    *sum = 0.0;
+                    for q in pairs.of(i).iter().filter(|q| couples(i, q)) {
+                        let k = coefficient(i, q) as f32;
+                        cols.push(q.j);
+                        vals.push(k);
+                        *sum += k as f64;
+                    }
+                    *row = [first, cols.len() as u32];
                 }
             });
     }
 
     /// Row i: its columns and coefficients.
+    #[inline(always)]
     pub(crate) fn row(&self, i: usize) -> (&[u32], &[f32]) {
-        let (s, e) = (self.start[i], self.start[i + 1]);
-        (&self.cols[s..e], &self.vals[s..e])
+        let [s, e] = self.rows[i];
+        let (c, s, e) = (i / ROWS_PER_CHUNK, s as usize, e as usize);
+        (&self.cols[c][s..e], &self.vals[c][s..e])
     }
 
     /// out_i = Σ_j k_ij (p_i − p_j) = p_i Σ_j k_ij − Σ_j k_ij p_j.

@@ -43,6 +43,41 @@ fn masked_chunked_sum(
     partial.iter().sum()
 }
 
+/// y += α x, then Σ y_i b_i over the entries where `mask` is true, in one pass: bitwise
+/// `axpy(y, α, x)` followed by `masked_dot(y, b, mask)` (each chunk's y is updated before it
+/// is summed, and the chunks are summed in order). `b = None` takes b = y, the new y's norm².
+pub fn axpy_then_dot(
+    y: &mut [f64],
+    alpha: f64,
+    x: &[f64],
+    b: Option<&[f64]>,
+    mask: &[bool],
+) -> f64 {
+    let partial: Vec<f64> = y
+        .par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK))
+        .zip(mask.par_chunks(CHUNK))
+        .enumerate()
+        .map(|(c, ((y, x), m))| {
+            for (y, x) in y.iter_mut().zip(x) {
+                *y += alpha * x;
+            }
+            let b: &[f64] = match b {
+                Some(b) => &b[c * CHUNK..(c * CHUNK + y.len())],
+                None => y,
+            };
+            let mut s = 0.0;
+            for ((&a, &b), &m) in y.iter().zip(b).zip(m) {
+                if m {
+                    s += a * b;
+                }
+            }
+            s
+        })
+        .collect();
+    partial.iter().sum()
+}
+
 /// y += α x.
 pub fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
     y.par_chunks_mut(CHUNK)
@@ -79,13 +114,13 @@ mod tests {
             .collect();
         let b: Vec<f64> = (0..n).map(|i| ((i * 104729) % 997) as f64 * 1e-2).collect();
         let mask: Vec<bool> = (0..n).map(|i| i % 5 != 0).collect();
-        let on = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
+        let pool_of = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
-                .unwrap();
-            pool.install(|| masked_dot(&a, &b, &mask))
+                .unwrap()
         };
+        let on = |threads: usize| pool_of(threads).install(|| masked_dot(&a, &b, &mask));
         let one = on(1);
         assert_eq!(one.to_bits(), on(2).to_bits());
         assert_eq!(one.to_bits(), on(3).to_bits());
@@ -97,6 +132,16 @@ mod tests {
         let mut s = vec![7.0; 3];
         scale_into(&mut s, 2.0, &a);
         assert!(s.len() == n && s.iter().zip(&a).all(|(s, a)| *s == 2.0 * a));
+        // The fused update and sum: bitwise the two operations one after the other.
+        for b in [Some(&b[..]), None] {
+            let mut fused = a.clone();
+            let got = pool_of(2).install(|| axpy_then_dot(&mut fused, 0.3, &y, b, &mask));
+            let mut plain = a.clone();
+            axpy(&mut plain, 0.3, &y);
+            let want = masked_dot(&plain, b.unwrap_or(&plain), &mask);
+            assert_eq!(fused, plain);
+            assert_eq!(got.to_bits(), want.to_bits());
+        }
         let ones = vec![1.0; n];
         assert_eq!(
             masked_sum(&a, &mask).to_bits(),
