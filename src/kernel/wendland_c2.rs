@@ -15,25 +15,29 @@ impl WendlandC2 {
     /// W(r, h).
     #[inline(always)]
     pub fn w(r: f64, h: f64) -> f64 {
-        let q = r / h;
+        // One division (1/h) rather than three: these are evaluated per pair in the step.
+        let inv_h = 1.0 / h;
+        let q = r * inv_h;
         if q >= 2.0 {
             return 0.0;
         }
         let t = 1.0 - 0.5 * q;
         let t2 = t * t;
-        7.0 / (4.0 * PI * h * h) * t2 * t2 * (2.0 * q + 1.0)
+        7.0 / (4.0 * PI) * inv_h * inv_h * t2 * t2 * (2.0 * q + 1.0)
     }
 
     /// (1/r) dW/dr, so that ∇_i W_ij = r_ij · this; finite at r = 0.
     #[inline(always)]
     pub fn grad_over_r(r: f64, h: f64) -> f64 {
-        let q = r / h;
+        let inv_h = 1.0 / h;
+        let q = r * inv_h;
         if q >= 2.0 {
             return 0.0;
         }
         let t = 1.0 - 0.5 * q;
         // dW/dr = α (−5 q / h)(1 − q/2)³, divided by r = q h.
-        -7.0 / (4.0 * PI * h * h) * 5.0 / (h * h) * t * t * t
+        let inv_h2 = inv_h * inv_h;
+        -35.0 / (4.0 * PI) * inv_h2 * inv_h2 * t * t * t
     }
 
     /// W and (1/r) dW/dr together, sharing the arithmetic.
