@@ -23,7 +23,16 @@ impl RoundedRect {
         let r = self.corner_radius;
         let qx = (x - cx).abs() - (0.5 * (self.x_max - self.x_min) - r);
         let qy = (y - cy).abs() - (0.5 * (self.y_max - self.y_min) - r);
-        let outside = qx.max(0.0).hypot(qy.max(0.0));
+        // Off the corners one of the two is zero, and hypot (a libm call, the largest cost of
+        // split and merge when taken for every particle) gives the other exactly.
+        let (ox, oy) = (qx.max(0.0), qy.max(0.0));
+        let outside = if ox == 0.0 {
+            oy
+        } else if oy == 0.0 {
+            ox
+        } else {
+            ox.hypot(oy)
+        };
         let inside = qx.max(qy).min(0.0);
         r - outside - inside
     }
