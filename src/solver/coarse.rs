@@ -155,10 +155,12 @@ impl CoarseLevel {
         self.rows = rows;
     }
 
-    /// Coarse correction P A_c⁻¹ Pᵀ r, added to `out`.
-    pub fn add_correction(&self, r: &[f64], out: &mut [f64]) {
+    /// The coarse correction A_c⁻¹ Pᵀ r, one value per cell (None before the first
+    /// factorisation, or if the dense fallback found the system singular); the fine one,
+    /// P A_c⁻¹ Pᵀ r, is [`Self::prolongated`] of it.
+    pub fn correction(&self, r: &[f64]) -> Option<Vec<f64>> {
         if matches!(self.factors, Factors::None) {
-            return;
+            return None;
         }
         let nc = self.nx * self.ny;
         // Restriction: each cell's sum over its members in index order (in parallel, the same
@@ -171,22 +173,27 @@ impl CoarseLevel {
                     .fold(0.0, |acc, &i| acc + r[i as usize])
             })
             .collect();
-        let xc = match &self.factors {
+        match &self.factors {
             Factors::Band(lu) => {
                 let mut x = sums;
                 lu.solve(&mut x);
-                x
+                Some(x)
             }
-            Factors::Dense(lu) => match lu.solve(&DVector::from_vec(sums)) {
-                Some(x) => x.as_slice().to_vec(),
-                None => return,
-            },
-            Factors::None => return,
-        };
-        out.par_iter_mut().zip(&self.cell_of).for_each(|(o, &c)| {
-            if c != usize::MAX && xc[c].is_finite() {
-                *o += xc[c];
-            }
-        });
+            Factors::Dense(lu) => lu
+                .solve(&DVector::from_vec(sums))
+                .map(|x| x.as_slice().to_vec()),
+            Factors::None => None,
+        }
+    }
+
+    /// Particle i's share of a coarse correction: its cell's value (0 outside the fluid, or
+    /// where the value is not finite).
+    #[inline(always)]
+    pub fn prolongated(&self, correction: &[f64], i: usize) -> f64 {
+        match self.cell_of[i] {
+            usize::MAX => 0.0,
+            c if correction[c].is_finite() => correction[c],
+            _ => 0.0,
+        }
     }
 }

@@ -337,11 +337,15 @@ fn gmres(
     // faster per iteration but costs a second operator product: in `seed` (t = 5 and t = 30)
     // its 10th residual was 1.2–1.3× lower, the step's density residual the same to four
     // digits, Cd within 0.001, for 11.6 % more instructions per step.
+    // Both parts in one pass over the particles.
     let precondition = |v: &[f64], out: &mut Vec<f64>| {
-        out.clear();
+        let cells = coarse.correction(v);
         out.resize(n, 0.0);
-        coarse.add_correction(v, out);
         out.par_iter_mut().enumerate().for_each(|(i, o)| {
+            *o = 0.0;
+            if let Some(cells) = &cells {
+                *o += coarse.prolongated(cells, i);
+            }
             if fluid[i] && diagonal[i] != 0.0 {
                 *o += v[i] / diagonal[i];
             }
