@@ -271,16 +271,41 @@ impl NeighbourList {
         let rx = ceil_positive(far / self.cell_w);
         let ry = ceil_positive(far / self.cell_h);
         let (cx, cy) = (cx as i64, cy as i64);
+        // The cells the box [x − far, x + far] × [y − far, y + far] touches, within the block
+        // of rx, ry cells about the particle's own (no cell twice where an axis wraps). Where
+        // the reach is not a whole number of cells (a fine particle near coarse ones, a coarse
+        // one) that is a fifth fewer cells than the block. Particles outside the grid sit in
+        // its edge cells, as if projected onto it, and a projection lengthens no distance: the
+        // particle's own position is projected onto its cell as well. The margin covers the
+        // rounding of the cell coordinates.
+        let (fx, fy) = (
+            far * (1.0 + 1e-9) / self.cell_w,
+            far * (1.0 + 1e-9) / self.cell_h,
+        );
+        let u = ((xi - self.x0) / self.cell_w)
+            .max(cx as f64)
+            .min((cx + 1) as f64);
+        let v = ((yi - self.y0) / self.cell_h)
+            .max(cy as f64)
+            .min((cy + 1) as f64);
+        let (x_first, x_last) = (
+            floor_to_i64(u - fx).max(cx - rx),
+            floor_to_i64(u + fx).min(cx + rx),
+        );
+        let (y_first, y_last) = (
+            floor_to_i64(v - fy).max(cy - ry),
+            floor_to_i64(v + fy).min(cy + ry),
+        );
         // The x range as up to three runs of cells (first, last, image shift), in order.
         let mut runs = [(0i64, -1i64, 0.0f64); 3];
         if p.period_x > 0.0 {
-            runs[0] = (cx - rx + nx, nx - 1, p.period_x);
-            runs[1] = ((cx - rx).max(0), (cx + rx).min(nx - 1), 0.0);
-            runs[2] = (0, cx + rx - nx, -p.period_x);
+            runs[0] = (x_first + nx, nx - 1, p.period_x);
+            runs[1] = (x_first.max(0), x_last.min(nx - 1), 0.0);
+            runs[2] = (0, x_last - nx, -p.period_x);
         } else {
-            runs[1] = ((cx - rx).max(0), (cx + rx).min(nx - 1), 0.0);
+            runs[1] = (x_first.max(0), x_last.min(nx - 1), 0.0);
         }
-        for m in cy - ry..=cy + ry {
+        for m in y_first..=y_last {
             let (row, sy) = if m < 0 {
                 if p.period_y <= 0.0 {
                     continue;
@@ -469,6 +494,14 @@ fn dedupe(c: &mut [usize; 3]) {
     }
 }
 
+/// ⌊t⌋ for |t| < 2⁶³, without the libm call `f64::floor` is on baseline x86-64 (four per
+/// particle in the search).
+#[inline(always)]
+fn floor_to_i64(t: f64) -> i64 {
+    let r = t as i64;
+    r - i64::from((r as f64) > t)
+}
+
 /// ⌈t⌉ for a finite t ≥ 0, without the libm call `f64::ceil` is on baseline x86-64 (once per
 /// particle in the search).
 #[inline(always)]
@@ -487,6 +520,29 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn floor_to_i64_is_the_floor() {
+        let mut seed = 11u64;
+        for t in [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            2.5,
+            -2.5,
+            3.0 - 1e-15,
+            -3.0 + 1e-15,
+            -1e-300,
+            1e9 + 0.5,
+        ] {
+            assert_eq!(floor_to_i64(t), t.floor() as i64, "{t}");
+        }
+        for _ in 0..1000 {
+            let t = 200.0 * (rng(&mut seed) - 0.5);
+            assert_eq!(floor_to_i64(t), t.floor() as i64, "{t}");
+        }
     }
 
     #[test]
@@ -659,6 +715,46 @@ mod tests {
             got.sort();
             let want = brute_force(&ps.x, &ps.y, &ps.h, per, i, skin);
             assert_eq!(got, want, "particle {i} at ({}, {})", ps.x[i], ps.y[i]);
+        }
+    }
+
+    /// Particles beyond the grid's box (an axis that is not periodic) sit in its edge cells:
+    /// every pair within reach is still found, between two outside particles as well.
+    #[test]
+    fn finds_pairs_beyond_the_grid() {
+        let mut s = 0x51F15EEDu64;
+        let n = 1200;
+        let x: Vec<f64> = (0..n).map(|_| 4.0 * rng(&mut s) - 0.5).collect();
+        let y: Vec<f64> = (0..n).map(|_| 2.0 * rng(&mut s)).collect();
+        let h: Vec<f64> = (0..n).map(|i| regions(i, x[i], y[i])).collect();
+        let p = Periodicity {
+            x_min: 0.0,
+            period_x: 0.0,
+            y_min: 0.0,
+            period_y: 2.0,
+        };
+        let grid = SearchGrid {
+            h_max: 0.14,
+            skin: 0.02,
+            bounds: GridBounds {
+                x_min: 0.0,
+                x_max: 3.0,
+                y_min: 0.0,
+                y_max: 2.0,
+            },
+            periodicity: p,
+        };
+        let mut list = NeighbourList::default();
+        list.build(&x, &y, &h, grid, &mut PairTable::default());
+        for i in 0..n {
+            let mut got: Vec<u32> = list.of(i).to_vec();
+            got.sort();
+            assert_eq!(
+                got,
+                brute_force(&x, &y, &h, p, i, 0.02),
+                "particle {i} at x = {}",
+                x[i]
+            );
         }
     }
 
