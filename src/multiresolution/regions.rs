@@ -130,6 +130,14 @@ impl BufferZone {
         self.outline.depth(x, y)
     }
 
+    /// False where ε < 0 for certain, outside the outline's bounding box: a test of four
+    /// comparisons before [`Self::eps`], for the many coarse particles far from the buffer.
+    #[inline]
+    pub fn may_contain(&self, x: f64, y: f64) -> bool {
+        let o = &self.outline;
+        (o.x_min..=o.x_max).contains(&x) && (o.y_min..=o.y_max).contains(&y)
+    }
+
     /// The seed's eq. (1) read as the text says: the diameter falls linearly from d_L at the
     /// coarse side (ε = 0) to d_s at the fine side (ε = l).
     #[inline]

@@ -155,7 +155,7 @@ pub fn exchange(
     let free_fluid = |ps: &Particles, i: usize| ps.kind[i] == Kind::Fluid && ps.pair[i] == 0;
 
     // 1. Orphans (a member without its partner) become free particles of their level.
-    let (_, orphans) = pair_members(ps);
+    let (mut pairs, orphans) = pair_members(ps);
     for &i in &orphans {
         let i = i as usize;
         let d = buffers[ps.level[i] as usize].fine_diameter;
@@ -169,6 +169,8 @@ pub fn exchange(
         buffers.get(k).map(|b| (k, b.eps(ps.x[i], ps.y[i])))
     };
     let mut proposals: Vec<(f64, u32, u32)> = Vec::new();
+    // The pairs made here, in the order of their ids.
+    let mut new_pairs: Vec<[u32; 2]> = Vec::new();
     let mut strays = 0u64;
     for i in 0..n {
         if !free_fluid(ps, i) {
@@ -254,13 +256,32 @@ pub fn exchange(
             ps.pair_span[m] = span;
             ps.spin[m] = spin;
         }
+        new_pairs.push([a as u32, c as u32]);
         totals.paired += 1;
         ex.paired += 1;
+    }
+    // The pairs now: those of step 1 (orphans are in none) and the new ones, merged by id —
+    // what `pair_members` would give, without sorting every member again.
+    if !new_pairs.is_empty() {
+        let id = |p: &[u32; 2]| ps.pair[p[0] as usize];
+        let mut merged = Vec::with_capacity(pairs.len() + new_pairs.len());
+        let (mut old, mut new) = (pairs.iter().peekable(), new_pairs.iter().peekable());
+        while let (Some(o), Some(n)) = (old.peek(), new.peek()) {
+            if id(o) < id(n) {
+                merged.push(**o);
+                old.next();
+            } else {
+                merged.push(**n);
+                new.next();
+            }
+        }
+        merged.extend(old.copied());
+        merged.extend(new.copied());
+        pairs = merged;
     }
 
     // 3. Pairs at the fine side are released, pairs at the coarse side merge; others take the
     //    diameter of their depth.
-    let (pairs, _) = pair_members(ps);
     let mut keep = vec![true; n];
     for [a, c] in pairs {
         let (a, c) = (a as usize, c as usize);
@@ -304,6 +325,9 @@ pub fn exchange(
         }
         let k = ps.level[i] as usize - 1;
         let Some(b) = buffers.get(k) else { continue };
+        if !b.may_contain(ps.x[i], ps.y[i]) {
+            continue;
+        }
         let eps = b.eps(ps.x[i], ps.y[i]);
         if eps <= 0.0 {
             continue;
