@@ -265,7 +265,8 @@ impl NeighbourList {
         mut f: impl FnMut(usize, f64, f64, f64),
     ) {
         let p = self.periodicity;
-        let (cx, cy) = self.cell_coords(xi, yi);
+        let (ux, vy) = self.cell_units(xi, yi);
+        let (cx, cy) = self.clamp_to_cell(ux, vy);
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         let far = reach + self.h_near[cy * self.nx + cx];
         let rx = ceil_positive(far / self.cell_w);
@@ -282,12 +283,8 @@ impl NeighbourList {
             far * (1.0 + 1e-9) / self.cell_w,
             far * (1.0 + 1e-9) / self.cell_h,
         );
-        let u = ((xi - self.x0) / self.cell_w)
-            .max(cx as f64)
-            .min((cx + 1) as f64);
-        let v = ((yi - self.y0) / self.cell_h)
-            .max(cy as f64)
-            .min((cy + 1) as f64);
+        let u = ux.max(cx as f64).min((cx + 1) as f64);
+        let v = vy.max(cy as f64).min((cy + 1) as f64);
         let (x_first, x_last) = (
             floor_to_i64(u - fx).max(cx - rx),
             floor_to_i64(u + fx).min(cx + rx),
@@ -390,12 +387,23 @@ impl NeighbourList {
         }
     }
 
+    /// The position in cell units, (x − x0) / w and (y − y0) / h, not clamped to the grid.
+    #[inline(always)]
+    fn cell_units(&self, x: f64, y: f64) -> (f64, f64) {
+        ((x - self.x0) / self.cell_w, (y - self.y0) / self.cell_h)
+    }
+
     #[inline(always)]
     fn cell_coords(&self, x: f64, y: f64) -> (usize, usize) {
+        let (cx, cy) = self.cell_units(x, y);
+        self.clamp_to_cell(cx, cy)
+    }
+
+    /// The cell of a position in cell units, positions beyond the grid in its edge cells.
+    #[inline(always)]
+    fn clamp_to_cell(&self, cx: f64, cy: f64) -> (usize, usize) {
         // No floor (a libm call per particle on baseline x86-64): negative coordinates clamp to
         // cell 0, and for c ≥ 0 the cast truncates, which is the floor.
-        let cx = (x - self.x0) / self.cell_w;
-        let cy = (y - self.y0) / self.cell_h;
         let clamp = |c: f64, n: usize| -> usize {
             if c.is_nan() || c < 0.0 {
                 0

@@ -30,17 +30,21 @@ fn masked_chunked_sum(
         .par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
         .zip(mask.par_chunks(CHUNK))
-        .map(|((a, b), m)| {
-            let mut s = 0.0;
-            for ((&a, &b), &m) in a.iter().zip(b).zip(m) {
-                if m {
-                    s += term(a, b);
-                }
-            }
-            s
-        })
+        .map(|((a, b), m)| chunk_sum(a, b, m, &term))
         .collect();
     partial.iter().sum()
+}
+
+/// One chunk's Σ term(a_i, b_i) over its masked entries, in order.
+#[inline(always)]
+fn chunk_sum(a: &[f64], b: &[f64], mask: &[bool], term: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut s = 0.0;
+    for ((&a, &b), &m) in a.iter().zip(b).zip(mask) {
+        if m {
+            s += term(a, b);
+        }
+    }
+    s
 }
 
 /// y += α x, then Σ y_i b_i over the entries where `mask` is true, in one pass: bitwise
@@ -66,13 +70,7 @@ pub fn axpy_then_dot(
                 Some(b) => &b[c * CHUNK..(c * CHUNK + y.len())],
                 None => y,
             };
-            let mut s = 0.0;
-            for ((&a, &b), &m) in y.iter().zip(b).zip(m) {
-                if m {
-                    s += a * b;
-                }
-            }
-            s
+            chunk_sum(y, b, m, |a, b| a * b)
         })
         .collect();
     partial.iter().sum()
