@@ -498,11 +498,10 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
         ..
     } = ws;
     let rho_start: &[f64] = rho_start;
-    // Fluid rows only, and no self pair (nor a split pair's coincident members); within the
-    // kernel's support ∇W is non-zero, so every such pair has k_ij ≠ 0.
-    let couples = |i: usize, q: &crate::geometry::Pair| {
-        ps.kind[i] == Kind::Fluid && q.dx() * q.dx() + q.dy() * q.dy() > 0.0
-    };
+    // Fluid rows only. Each keeps its pair-table row whole: the self pair (and a split pair's
+    // coincident members) get k = 0 from r_ij = 0, and every other pair k_ij ≠ 0, since ∇W is
+    // non-zero within the kernel's support.
+    let fluid_row = |i: usize| ps.kind[i] == Kind::Fluid;
     let coefficient = |i: usize, q: &crate::geometry::Pair| -> f64 {
         let j = q.j as usize;
         let r2 = q.dx() * q.dx() + q.dy() * q.dy();
@@ -511,7 +510,7 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
         correction * dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2
             / (r2 + 0.01 * hij * hij)
     };
-    operator.build(ps.len(), pairs, couples, coefficient);
+    operator.build(ps.len(), pairs, fluid_row, coefficient);
 }
 
 /// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
@@ -543,12 +542,15 @@ pub(crate) struct SparseOperator {
 }
 
 impl SparseOperator {
-    /// Rows of the pairs that `couples`, with their `coefficient`, in parallel by chunk of rows.
+    /// The rows `has_row` of the pair table, each with its pairs' `coefficient` (the other rows
+    /// empty), in parallel by chunk of rows. A row is two `extend`s of its pair-table row: no
+    /// per-pair filter or capacity check, no row sum carried through memory (4.1 → 2.6 ms a
+    /// step of `seed` on one thread, for 4 % more entries in the products).
     fn build(
         &mut self,
         n: usize,
         pairs: &crate::geometry::PairTable,
-        couples: impl Fn(usize, &crate::geometry::Pair) -> bool + Sync,
+        has_row: impl Fn(usize) -> bool + Sync,
         coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
     ) {
         let chunks = n.div_ceil(ROWS_PER_CHUNK);
@@ -567,15 +569,14 @@ impl SparseOperator {
                 vals.clear();
                 for (l, (row, sum)) in rows.iter_mut().zip(sums).enumerate() {
                     let i = c * ROWS_PER_CHUNK + l;
-                    let first = cols.len() as u32;
-                    *sum = 0.0;
-                    for q in pairs.of(i).iter().filter(|q| couples(i, q)) {
-                        let k = coefficient(i, q) as f32;
-                        cols.push(q.j);
-                        vals.push(k);
-                        *sum += k as f64;
+                    let first = cols.len();
+                    if has_row(i) {
+                        let row_pairs = pairs.of(i);
+                        cols.extend(row_pairs.iter().map(|q| q.j));
+                        vals.extend(row_pairs.iter().map(|q| coefficient(i, q) as f32));
                     }
-                    *row = [first, cols.len() as u32];
+                    *sum = vals[first..].iter().map(|&k| k as f64).sum();
+                    *row = [first as u32, cols.len() as u32];
                 }
             });
     }
