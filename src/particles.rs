@@ -53,7 +53,10 @@ macro_rules! particle_fields {
 
             /// Keep the particles whose `keep` flag is set, in their order.
             pub fn retain(&mut self, keep: &[bool]) {
-                $( retain_by_mask(&mut self.$name, keep); )*
+                // A step retires a handful of particles out of thousands: find them once,
+                // then close each field's gaps by block moves, not a test per element.
+                let gone: Vec<usize> = (0..keep.len()).filter(|&i| !keep[i]).collect();
+                $( remove_sorted(&mut self.$name, &gone); )*
             }
 
             /// Reorder: particle `k` of the result is particle `order[k]` of the input.
@@ -116,13 +119,16 @@ particle_fields! {
     spin: f64,
 }
 
-fn retain_by_mask<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-    let mut k = 0;
-    v.retain(|_| {
-        let r = keep[k];
-        k += 1;
-        r
-    });
+/// Remove the elements at the ascending indices `gone`, keeping the others in their order.
+fn remove_sorted<T: Copy>(v: &mut Vec<T>, gone: &[usize]) {
+    let Some(&first) = gone.first() else { return };
+    let mut write = first;
+    for (k, &g) in gone.iter().enumerate() {
+        let next = gone.get(k + 1).copied().unwrap_or(v.len());
+        v.copy_within(g + 1..next, write);
+        write += next - g - 1;
+    }
+    v.truncate(write);
 }
 
 impl Particles {
@@ -178,5 +184,25 @@ mod tests {
         ps.permute(&[1, 2, 0]);
         ps.unpermute(&[1, 2, 0]);
         assert_eq!(ps, before);
+    }
+
+    #[test]
+    fn removing_sorted_indices_keeps_what_retain_keeps() {
+        // Masks with runs of removals, at both ends, none and all.
+        let n = 40;
+        let masks: Vec<Vec<bool>> = vec![
+            vec![true; n],
+            vec![false; n],
+            (0..n).map(|i| i % 3 != 0).collect(),
+            (0..n).map(|i| !(5..9).contains(&i) && i != n - 1).collect(),
+            (0..n).map(|i| (i * 7919) % 11 > 3).collect(),
+        ];
+        for keep in masks {
+            let mut v: Vec<usize> = (0..n).collect();
+            let gone: Vec<usize> = (0..n).filter(|&i| !keep[i]).collect();
+            remove_sorted(&mut v, &gone);
+            let expected: Vec<usize> = (0..n).filter(|&i| keep[i]).collect();
+            assert_eq!(v, expected);
+        }
     }
 }

@@ -11,7 +11,52 @@ const MATCH_RADIUS: f64 = 1.5;
 
 /// Pair members as index pairs (lower index first), in order of pair id, and the indices of
 /// members whose partner is missing.
+///
+/// Ids are handed out in increasing order and a pair lives a few hundred steps, so the live
+/// ids span a range not much wider than their number: each member is placed at its id in a
+/// table over that range, in one pass in index order, instead of sorting the members by id
+/// (a tenth of split and merge's time, twice a step). A range much wider than the members,
+/// or an id held by more than two, falls back to the sort, which gives the same answer.
 pub fn pair_members(ps: &Particles) -> (Vec<[u32; 2]>, Vec<u32>) {
+    let ids = ps.pair.iter().copied().filter(|&id| id != 0);
+    let (lo, hi, count) = ids.fold((u32::MAX, 0, 0usize), |(lo, hi, n), id| {
+        (lo.min(id), hi.max(id), n + 1)
+    });
+    if count == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let span = (hi - lo) as usize + 1;
+    if span > 4 * count + 1024 {
+        return pair_members_by_sort(ps);
+    }
+    const NONE: u32 = u32::MAX;
+    let (mut first, mut second) = (vec![NONE; span], vec![NONE; span]);
+    for (i, &id) in ps.pair.iter().enumerate() {
+        if id == 0 {
+            continue;
+        }
+        let k = (id - lo) as usize;
+        if first[k] == NONE {
+            first[k] = i as u32;
+        } else if second[k] == NONE {
+            second[k] = i as u32;
+        } else {
+            return pair_members_by_sort(ps);
+        }
+    }
+    let (mut pairs, mut orphans) = (Vec::with_capacity(count / 2), Vec::new());
+    for (&a, &b) in first.iter().zip(&second) {
+        match (a, b) {
+            (NONE, _) => {}
+            (a, NONE) => orphans.push(a),
+            (a, b) => pairs.push([a, b]),
+        }
+    }
+    (pairs, orphans)
+}
+
+/// [`pair_members`] by sorting the members by (id, index).
+fn pair_members_by_sort(ps: &Particles) -> (Vec<[u32; 2]>, Vec<u32>) {
     let mut tagged: Vec<(u32, u32)> = (0..ps.len())
         .filter(|&i| ps.pair[i] != 0)
         .map(|i| (ps.pair[i], i as u32))
@@ -419,5 +464,37 @@ mod tests {
         let (pairs, orphans) = pair_members(&ps);
         assert_eq!(pairs, vec![[0, 3], [2, 5]]);
         assert_eq!(orphans, vec![4]);
+    }
+
+    #[test]
+    fn pair_members_by_table_and_by_sort_agree() {
+        // Ids close together (the table), far apart (the sort's fallback), and one id held by
+        // three members (the fallback too).
+        let cases: [&[u32]; 4] = [
+            &[12, 0, 10, 11, 12, 0, 10, 15, 13, 13, 11],
+            &[7, 1_000_000, 7, 0, 1_000_000, 3],
+            &[4, 4, 4, 5, 0, 5],
+            &[0, 0, 0],
+        ];
+        for ids in cases {
+            let mut ps = Particles::default();
+            for &id in ids {
+                ps.push(Particle {
+                    pair: id,
+                    ..Default::default()
+                });
+            }
+            assert_eq!(pair_members(&ps), pair_members_by_sort(&ps), "{ids:?}");
+        }
+        let mut ps = Particles::default();
+        for id in [12, 0, 10, 11, 12, 0, 10, 15, 13, 13, 11] {
+            ps.push(Particle {
+                pair: id,
+                ..Default::default()
+            });
+        }
+        let (pairs, orphans) = pair_members(&ps);
+        assert_eq!(pairs, vec![[2, 6], [3, 10], [0, 4], [8, 9]]);
+        assert_eq!(orphans, vec![7]);
     }
 }
