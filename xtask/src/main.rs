@@ -56,7 +56,9 @@ fn cargo() -> Command {
 
 fn test() -> Result<(), String> {
     ensure_libclang()?;
-    run(cargo().args(["build", "--release", "--workspace"]))?;
+    // All targets at once: a plain build leaves out the dev-dependencies, whose features then
+    // rebuild serde, syn and their kin a second time for the tests (time and disk in CI).
+    run(cargo().args(["build", "--release", "--workspace", "--all-targets"]))?;
     run(cargo().args(["test", "--release", "--workspace"]))?;
     // End to end: the seed's two scenes, briefly, through the installed binary.
     let smoke = root().join("target").join("xtask-smoke");
