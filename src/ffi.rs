@@ -127,16 +127,6 @@ fn set_last_error(message: &str) {
     LAST_ERROR.with(|e| *e.borrow_mut() = c);
 }
 
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        (*s).to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic".to_string()
-    }
-}
-
 /// Run an exported body: no panic escapes, the status and the thread's message are set.
 fn guard(f: impl FnOnce() -> Result<(), Failure>) -> KarmanStatus {
     match catch_unwind(AssertUnwindSafe(f)) {
@@ -151,7 +141,7 @@ fn guard(f: impl FnOnce() -> Result<(), Failure>) -> KarmanStatus {
         Err(payload) => {
             set_last_error(&format!(
                 "internal error (panic): {}",
-                panic_message(&*payload)
+                crate::panic_message(&*payload)
             ));
             KarmanStatus::KARMAN_PANIC
         }

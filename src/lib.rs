@@ -27,5 +27,16 @@ pub mod solver;
 pub mod study;
 
 pub use diagnostics::{Force, ProbeValues};
+
+/// The message a panic carried (for the C ABI's and the command line's reports of one).
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
 pub use scene::{Scene, SceneError};
 pub use solver::{SimError, Simulation, State, StepReport};

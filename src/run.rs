@@ -250,13 +250,30 @@ pub fn run_scene(
             next_vtk = vtk_interval;
         }
     }
+    // A panic inside the solver (a bug, never an expected outcome) ends the run like a failed
+    // step: the outputs up to the last good step stay, and summary.json says what happened.
+    // The state it leaves may be torn, so nothing is drawn from it afterwards.
+    let mut torn = false;
     while outcome.is_ok() && sim.time() < t_end - 1e-9 {
         let remaining = t_end - sim.time();
-        let step = if sim.stable_time_step() >= remaining {
-            sim.advance(remaining)
-                .map(|r| r.last().copied().unwrap_or_default())
-        } else {
-            sim.step()
+        let step = guarded(|| {
+            if sim.stable_time_step() >= remaining {
+                sim.advance(remaining)
+                    .map(|r| r.last().copied().unwrap_or_default())
+            } else {
+                sim.step()
+            }
+        });
+        let step = match step {
+            Ok(step) => step,
+            Err(message) => {
+                outcome = Err(format!(
+                    "internal error (panic) in the step from t = {:.6}: {message}",
+                    sim.time()
+                ));
+                torn = true;
+                break;
+            }
         };
         match step {
             Ok(report) => {
@@ -305,7 +322,7 @@ pub fn run_scene(
         }
     }
     // Closing picture.
-    if let (Some(w), Some(draw)) = (&writers, cfg.picture) {
+    if let (Some(w), Some(draw), false) = (&writers, cfg.picture, torn) {
         let name = if outcome.is_ok() {
             "vorticity_final.png"
         } else {
@@ -351,6 +368,12 @@ pub fn run_scene(
         Ok(()) => Ok(summary),
         Err(cause) => Err(fail(summary, cause)),
     }
+}
+
+/// `f()`, or the message of the panic it raised.
+fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+        .map_err(|payload| crate::panic_message(&*payload))
 }
 
 fn vtk_frame_count(writers: &Option<Writers>) -> usize {
@@ -457,5 +480,17 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         },
         packing: *sim.packing(),
         buffers: (!sim.regions().is_empty()).then_some(totals.buffers),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_panic_in_the_step_becomes_the_runs_failure_message() {
+        assert_eq!(super::guarded(|| 7), Ok(7));
+        let torn: Result<(), String> = super::guarded(|| panic!("torn at {}", 3));
+        assert_eq!(torn, Err("torn at 3".to_string()));
+        let plain: Result<(), String> = super::guarded(|| panic!("plain"));
+        assert_eq!(plain, Err("plain".to_string()));
     }
 }
