@@ -186,10 +186,13 @@ pub struct Context<'a> {
 
 /// One pass over the buffers: pair free fine particles in them (and strays), release pairs at
 /// the fine side, merge pairs at the coarse side, split coarse particles that entered. The
-/// neighbour lists are those of the step (a superset of the particles within 1.5 d_s).
+/// neighbour lists are those of the step (a superset of the particles within 1.5 d_s), and
+/// `members` is [`pair_members`] of `ps` as it is, found by the step's rigid motion (the
+/// particles have moved since, but kept their indices and pairs).
 pub fn exchange(
     ps: &mut Particles,
     neighbours: &NeighbourList,
+    members: (&[[u32; 2]], &[u32]),
     ctx: Context,
     totals: &mut BufferTotals,
 ) -> BufferExchange {
@@ -200,8 +203,9 @@ pub fn exchange(
     let free_fluid = |ps: &Particles, i: usize| ps.kind[i] == Kind::Fluid && ps.pair[i] == 0;
 
     // 1. Orphans (a member without its partner) become free particles of their level.
-    let (mut pairs, orphans) = pair_members(ps);
-    for &i in &orphans {
+    let (pairs, orphans) = members;
+    let mut pairs = pairs.to_vec();
+    for &i in orphans {
         let i = i as usize;
         let d = buffers[ps.level[i] as usize].fine_diameter;
         make_free(ps, i, d, ctx.h_factor);

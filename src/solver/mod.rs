@@ -167,8 +167,10 @@ pub(crate) struct Workspace {
     pub vorticity: Vec<f64>,
     /// Volume m/ρ of each particle, for the shifting's gradients.
     pub volume: Vec<f64>,
-    /// Members of each split/merge pair (index pairs), found at the rigid-motion stage.
+    /// Members of each split/merge pair (index pairs), and the members whose partner is
+    /// missing, found at the rigid-motion stage for the rest of the step.
     pub pair_members: Vec<[u32; 2]>,
+    pub pair_orphans: Vec<u32>,
 }
 
 /// The part of a simulation that evolves: enough to continue a run bitwise.
@@ -706,7 +708,7 @@ impl Simulation {
         if self.regions.is_empty() {
             return;
         }
-        let (pairs, _) = pair_members(&self.particles);
+        let (pairs, orphans) = pair_members(&self.particles);
         let ws = &mut self.workspace;
         let ps = &mut self.particles;
         let mut motion = PairMotion {
@@ -740,6 +742,7 @@ impl Simulation {
             ps.spin[b as usize] = spin;
         }
         ws.pair_members = pairs;
+        ws.pair_orphans = orphans;
     }
 
     /// The seed's §2.2: split coarse particles entering a buffer, release pairs at its fine
@@ -753,9 +756,11 @@ impl Simulation {
             h_factor: self.scene.particles.h_factor,
             periodicity: self.periodicity,
         };
+        let ws = &self.workspace;
         split_merge::exchange(
             &mut self.particles,
-            &self.workspace.neighbours,
+            &ws.neighbours,
+            (&ws.pair_members, &ws.pair_orphans),
             ctx,
             &mut self.totals.buffers,
         )
