@@ -1,5 +1,5 @@
 //! `karman bench`: cost figures of the solver — particles, steps, wall seconds, particle-steps
-//! per second and neighbour interactions per second for 1 and 2 threads at three particle
+//! per second and interacting pairs per second for 1 and 2 threads at three particle
 //! sizes of the seed's case, and the projected wall time of `seed-single` to its end time; then
 //! `seed` (multi-resolution) against `seed-single` in a developed stream: particles, wall
 //! seconds, their ratio and the share of time spent splitting and merging.
@@ -19,6 +19,7 @@ pub struct BenchRow {
     pub steps: usize,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
+    /// Interacting pairs (the pair table's entries) per second.
     pub interactions_per_second: f64,
     pub seconds_per_step: f64,
     /// Interacting pairs (the pair table's entries, self pairs included) per step: what the
@@ -41,10 +42,9 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
         }
         let start = Instant::now();
         let split_merge_before = sim.stage_times().split_merge;
-        let (mut pairs, mut interacting) = (0usize, 0usize);
+        let mut interacting = 0usize;
         for _ in 0..steps {
             sim.step()?;
-            pairs += sim.neighbour_pairs();
             interacting += sim.interacting_pairs();
         }
         let wall = start.elapsed().as_secs_f64();
@@ -58,7 +58,7 @@ pub fn measure(scene: &Scene, threads: usize, steps: usize) -> Result<BenchRow, 
             steps,
             wall_seconds: wall,
             particle_steps_per_second: (n * steps) as f64 / wall,
-            interactions_per_second: pairs as f64 / wall,
+            interactions_per_second: interacting as f64 / wall,
             seconds_per_step: wall / steps as f64,
             pairs_per_step: interacting as f64 / steps as f64,
             split_merge_share: split_merge / wall,

@@ -8,7 +8,7 @@ mod pairs;
 mod periodic;
 
 pub use layout::{build_initial_particles, Layout};
-pub use neighbours::{GridBounds, NeighbourList, SearchGrid};
+pub use neighbours::{GridBounds, NeighbourSearch, SearchGrid};
 pub use packing::{pack, Packing, PackingReport};
 pub(crate) use pairs::ROWS_PER_CHUNK;
 pub use pairs::{Pair, PairTable};

@@ -1,14 +1,19 @@
-//! Cell-linked-list neighbour search with periodic wrap.
+//! Cell-linked-list neighbour search with periodic wrap, straight into the step's pair table.
 //!
-//! Built once per step at the step's start positions with a skin, then reused by every loop of
-//! the step (the K density iterations, viscosity, shifting): a particle moves far less than the
-//! skin within one step. Cells are half the finest particles' reach wide and each particle
-//! scans only the cells its reach can touch (see [`NeighbourList::build`]). Lists are stored
-//! with a fixed stride per particle so that they can be filled in parallel without locks; each
-//! particle's list is in a fixed order (row of cells by row, cells left to right, particle
-//! index within a cell), so sums over it do not depend on the thread count. The same scan fills
-//! the step's pair table ([`NeighbourList::build`]): the pairs within the bare
-//! support, with their kernel values, from the separations the scan computes anyway.
+//! Built once per step at the step's start positions; every loop of the step (the K density
+//! iterations, the walls, viscosity, shifting, the buffers' matching) runs over the pairs it
+//! finds. Cells are half the finest particles' reach wide and each particle scans only the
+//! cells its reach can touch (see [`NeighbourSearch::build`]). Each particle's pairs are in a
+//! fixed order (row of cells by row, cells left to right, particle index within a cell), so
+//! sums over them do not depend on the thread count. The scan writes each chunk of the pair
+//! table as it goes: the pairs within the support h_i + h_j, with their kernel values, from the
+//! separations it computes anyway.
+//!
+//! No skin and no second list: the pressure solve is linearised about the step's start (its
+//! pairs are those of the start), and the one loop at the moved positions, the shifting, takes
+//! the same pairs (see `solver::lind2012_shifting`). Lists with a skin covering the step's
+//! motion held 1.43 times the pairs in `seed`, and the scan's blocks of cells were sized for
+//! that longer reach.
 
 use super::pairs::ROWS_PER_CHUNK;
 use super::{Pair, PairTable, Periodicity};
@@ -24,7 +29,7 @@ pub struct GridBounds {
 }
 
 #[derive(Debug, Clone, Default)]
-pub struct NeighbourList {
+pub struct NeighbourSearch {
     periodicity: Periodicity,
     // Cell grid.
     x0: f64,
@@ -35,36 +40,24 @@ pub struct NeighbourList {
     ny: usize,
     cell_start: Vec<u32>,
     cell_particles: Vec<u32>,
-    // Neighbour lists, `stride` slots per particle.
-    stride: usize,
-    /// Per particle: [list length, neighbours within the bare support h_i + h_j (no skin) — the
-    /// row length of the step's pair table].
-    counts: Vec<[u32; 2]>,
-    index: Vec<u32>,
     /// Per cell: the largest h of the particles that can be in reach of one in it.
     h_near: Vec<f64>,
     /// (x, y, h) of `cell_particles`, in the same order.
     sorted: Vec<[f64; 3]>,
-    /// Skin the lists were built with.
-    skin: f64,
 }
 
 /// What a search needs besides the positions and smoothing lengths: the largest smoothing
-/// length present, the skin added to every pair's support, the box the grid covers and its
-/// periodic axes.
+/// length present, the box the grid covers and its periodic axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SearchGrid {
     pub h_max: f64,
-    pub skin: f64,
     pub bounds: GridBounds,
     pub periodicity: Periodicity,
 }
 
-impl NeighbourList {
-    /// Build the cell grid, the neighbour lists and the pair table of the same positions in one
-    /// scan: j is a neighbour of i when |x_i − x_j| < h_i + h_j + skin (the pair's support
-    /// 2h_ij plus the skin), and each list holds i itself; the pairs are those within the bare
-    /// support h_i + h_j, in list order, with their kernel values.
+impl NeighbourSearch {
+    /// Fill the pair table of these positions: for every particle i, each j (i itself
+    /// included) with |x_i − x_j| < h_i + h_j = 2h_ij (minimum image), with its kernel values.
     ///
     /// Cells are half the smallest particles' reach wide, and each particle scans the block of
     /// cells its own reach can touch, found from the largest h near it: where sizes mix, a fine
@@ -84,7 +77,7 @@ impl NeighbourList {
     }
 
     /// Only the particles' order by cell, as [`Self::build`] would lay out its grid (see
-    /// [`Self::cell_order`]), without the lists.
+    /// [`Self::cell_order`]), without the pairs.
     pub fn order_by_cell(&mut self, x: &[f64], y: &[f64], h: &[f64], grid: SearchGrid) -> &[u32] {
         self.grid(x, y, h, grid);
         &self.cell_particles
@@ -95,14 +88,12 @@ impl NeighbourList {
     fn grid(&mut self, x: &[f64], y: &[f64], h: &[f64], grid: SearchGrid) -> bool {
         let SearchGrid {
             h_max,
-            skin,
             bounds,
             periodicity,
         } = grid;
-        self.skin = skin;
         let h_min = h.iter().copied().fold(h_max, f64::min);
-        let widest = 2.0 * h_max + skin;
-        self.build_cells(x, y, 0.5 * (2.0 * h_min + skin), bounds, periodicity);
+        let widest = 2.0 * h_max;
+        self.build_cells(x, y, h_min, bounds, periodicity);
         let rings = |width: f64| (widest / width).ceil() as usize;
         let (rx, ry) = (rings(self.cell_w), rings(self.cell_h));
         let fits = |periodic: bool, n: usize, r: usize| !periodic || n > 2 * r;
@@ -128,75 +119,39 @@ impl NeighbourList {
         blocks
     }
 
-    /// Fill the lists and the pair table from the grid, one chunk of particles per task.
-    fn scan(&mut self, x: &[f64], y: &[f64], h: &[f64], blocks: bool, table: &mut PairTable) {
-        let skin = self.skin;
-        if self.stride == 0 {
-            self.stride = 32;
-        }
-        loop {
-            let n = x.len();
-            let stride = self.stride;
-            let mut count = std::mem::take(&mut self.counts);
-            let mut index = std::mem::take(&mut self.index);
-            count.resize(n, [0; 2]);
-            index.resize(n * stride, 0);
-            let (chunks, rows) = table.chunks_for(n);
-            let grid = &*self;
-            index
-                .par_chunks_mut(stride * ROWS_PER_CHUNK)
-                .zip(count.par_chunks_mut(ROWS_PER_CHUNK))
-                .zip(rows.par_chunks_mut(ROWS_PER_CHUNK))
-                .zip(chunks.par_iter_mut())
-                .enumerate()
-                .for_each(|(c, (((slots, counts), rows), chunk))| {
-                    chunk.clear();
-                    let rows_here = counts.iter_mut().zip(rows.iter_mut());
-                    for (l, (count, row)) in rows_here.enumerate() {
-                        let i = c * ROWS_PER_CHUNK + l;
-                        let slots = &mut slots[l * stride..(l + 1) * stride];
-                        let (xi, yi, hi) = (x[i], y[i], h[i]);
-                        let (mut k, mut bare) = (0usize, 0u32);
-                        let first = chunk.len() as u32;
-                        let mut visit = |j: usize, dx: f64, dy: f64, hj: f64| {
-                            let support = hi + hj;
-                            let reach = support + skin;
-                            let r2 = dx * dx + dy * dy;
-                            if r2 < reach * reach {
-                                if k < stride {
-                                    slots[k] = j as u32;
-                                }
-                                k += 1;
-                                if r2 < support * support {
-                                    bare += 1;
-                                    // h_ij = (h_i + h_j) / 2, bitwise `kernel::pair_h`.
-                                    chunk.push(Pair::new(j as u32, dx, dy, r2, 0.5 * support));
-                                }
-                            }
-                        };
-                        if blocks {
-                            grid.for_each_in_reach(xi, yi, hi + skin, &mut visit);
-                        } else {
-                            let per = grid.periodicity;
-                            grid.for_each_candidate(xi, yi, |j| {
-                                let (dx, dy) = per.delta(xi, yi, x[j], y[j]);
-                                visit(j, dx, dy, h[j])
-                            });
+    /// Fill the pair table from the grid, one chunk of particles per task.
+    fn scan(&self, x: &[f64], y: &[f64], h: &[f64], blocks: bool, table: &mut PairTable) {
+        let (chunks, rows) = table.chunks_for(x.len());
+        rows.par_chunks_mut(ROWS_PER_CHUNK)
+            .zip(chunks.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (rows, chunk))| {
+                chunk.clear();
+                for (l, row) in rows.iter_mut().enumerate() {
+                    let i = c * ROWS_PER_CHUNK + l;
+                    let (xi, yi, hi) = (x[i], y[i], h[i]);
+                    let first = chunk.len() as u32;
+                    let mut visit = |j: usize, dx: f64, dy: f64, hj: f64| {
+                        let support = hi + hj;
+                        let r2 = dx * dx + dy * dy;
+                        if r2 < support * support {
+                            // h_ij = (h_i + h_j) / 2, bitwise `kernel::pair_h`.
+                            chunk.push(Pair::new(j as u32, dx, dy, r2, 0.5 * support));
                         }
-                        *count = [k as u32, bare];
-                        *row = [first, chunk.len() as u32];
+                    };
+                    if blocks {
+                        self.for_each_in_reach(xi, yi, hi, &mut visit);
+                    } else {
+                        let per = self.periodicity;
+                        self.for_each_candidate(xi, yi, |j| {
+                            let (dx, dy) = per.delta(xi, yi, x[j], y[j]);
+                            visit(j, dx, dy, h[j])
+                        });
                     }
-                });
-            self.counts = count;
-            self.index = index;
-            let most = self.counts.iter().map(|c| c[0]).max().unwrap_or(0) as usize;
-            if most <= self.stride {
-                table.filled();
-                return;
-            }
-            // Too many neighbours for the stride: grow it and fill again.
-            self.stride = most + 8;
-        }
+                    *row = [first, chunk.len() as u32];
+                }
+            });
+        table.filled();
     }
 
     /// For every cell, the largest h of the particles within (rx, ry) cells of it (a separable
@@ -448,32 +403,9 @@ impl NeighbourList {
         }
     }
 
-    /// Number of particle i's neighbours within the bare support h_i + h_j (no skin).
-    #[inline(always)]
-    pub fn support_count(&self, i: usize) -> u32 {
-        self.counts[i][1]
-    }
-
-    /// The neighbours of particle i (i itself included), in a fixed order.
-    #[inline(always)]
-    pub fn of(&self, i: usize) -> &[u32] {
-        let s = i * self.stride;
-        &self.index[s..s + self.counts[i][0] as usize]
-    }
-
     /// Particle indices sorted by cell: a memory-friendly order to permute the particles into.
     pub fn cell_order(&self) -> &[u32] {
         &self.cell_particles
-    }
-
-    /// Total number of neighbour pairs (i, j), self pairs included.
-    pub fn pair_count(&self) -> usize {
-        self.counts.iter().map(|c| c[0] as usize).sum()
-    }
-
-    /// The skin the lists were built with.
-    pub fn skin(&self) -> f64 {
-        self.skin
     }
 
     pub fn periodicity(&self) -> Periodicity {
@@ -617,27 +549,32 @@ mod tests {
         check_sizes_against_brute_force(period_x, period_y, 2 * n, regions);
     }
 
-    /// The pair row of particle i: the list's entries within the bare support, in list order,
-    /// with the minimum-image separation and the kernel at h_ij, each computed on its own.
-    fn expected_pairs(
-        list: &NeighbourList,
+    /// Particle i's pairs are exactly its neighbours by brute force, each pair with the
+    /// minimum-image separation and the kernel at h_ij computed on its own.
+    fn assert_pairs_of(
+        pairs: &PairTable,
+        p: Periodicity,
         x: &[f64],
         y: &[f64],
         h: &[f64],
         i: usize,
-    ) -> Vec<Pair> {
-        let p = list.periodicity();
-        list.of(i)
-            .iter()
-            .filter_map(|&j| {
-                let j_ = j as usize;
-                let (dx, dy) = p.delta(x[i], y[i], x[j_], y[j_]);
-                let r2 = dx * dx + dy * dy;
-                let support = h[i] + h[j_];
-                let hij = crate::kernel::pair_h(h[i], h[j_]);
-                (r2 < support * support).then(|| Pair::new(j, dx, dy, r2, hij))
-            })
-            .collect()
+    ) {
+        let mut got: Vec<u32> = pairs.of(i).iter().map(|q| q.j).collect();
+        got.sort();
+        assert_eq!(
+            got,
+            brute_force(x, y, h, p, i, 0.0),
+            "particle {i} at ({}, {})",
+            x[i],
+            y[i]
+        );
+        for q in pairs.of(i) {
+            let j = q.j as usize;
+            let (dx, dy) = p.delta(x[i], y[i], x[j], y[j]);
+            let r2 = dx * dx + dy * dy;
+            let want = Pair::new(q.j, dx, dy, r2, crate::kernel::pair_h(h[i], h[j]));
+            assert_eq!(*q, want, "pair ({i}, {j})");
+        }
     }
 
     fn check_sizes_against_brute_force(
@@ -658,8 +595,7 @@ mod tests {
             y_min: 0.0,
             period_y,
         };
-        let skin = 0.02;
-        let mut list = NeighbourList::default();
+        let mut search = NeighbourSearch::default();
         let b = GridBounds {
             x_min: 0.0,
             x_max: w,
@@ -669,30 +605,23 @@ mod tests {
         let mut pairs = PairTable::default();
         let grid = SearchGrid {
             h_max,
-            skin,
             bounds: b,
             periodicity: p,
         };
-        list.build(&x, &y, &h, grid, &mut pairs);
+        search.build(&x, &y, &h, grid, &mut pairs);
         let mut total = 0;
         for i in 0..n {
-            let mut got: Vec<u32> = list.of(i).to_vec();
-            got.sort();
-            assert_eq!(got, brute_force(&x, &y, &h, p, i, skin), "particle {i}");
-            let bare = brute_force(&x, &y, &h, p, i, 0.0).len();
-            assert_eq!(list.support_count(i) as usize, bare, "particle {i}");
-            let want = expected_pairs(&list, &x, &y, &h, i);
-            assert_eq!(pairs.of(i), &want[..], "pairs of particle {i}");
-            total += want.len();
+            assert_pairs_of(&pairs, p, &x, &y, &h, i);
+            total += pairs.of(i).len();
         }
         assert_eq!(pairs.len(), total);
     }
 
-    /// The lists of a whole multi-resolution scene (walls, strips, two sizes, buffer pairs),
+    /// The pairs of a whole multi-resolution scene (walls, strips, two sizes, buffer pairs),
     /// its particles jostled by up to 0.4 d and wrapped: every pair within reach is found, as
     /// by brute force.
     #[test]
-    fn seed_scene_lists_equal_brute_force() {
+    fn seed_scene_pairs_equal_brute_force() {
         use crate::geometry::build_initial_particles;
         use crate::scene::Scene;
         let scene = Scene::load("seed").unwrap();
@@ -709,20 +638,16 @@ mod tests {
             ps.y[i] = y;
         }
         let h_max = ps.h.iter().copied().fold(0.0, f64::max);
-        let skin = 0.09;
-        let mut list = NeighbourList::default();
+        let mut search = NeighbourSearch::default();
         let grid = SearchGrid {
             h_max,
-            skin,
             bounds: layout.bounds,
             periodicity: per,
         };
-        list.build(&ps.x, &ps.y, &ps.h, grid, &mut PairTable::default());
+        let mut pairs = PairTable::default();
+        search.build(&ps.x, &ps.y, &ps.h, grid, &mut pairs);
         for i in (0..ps.len()).step_by(5) {
-            let mut got: Vec<u32> = list.of(i).to_vec();
-            got.sort();
-            let want = brute_force(&ps.x, &ps.y, &ps.h, per, i, skin);
-            assert_eq!(got, want, "particle {i} at ({}, {})", ps.x[i], ps.y[i]);
+            assert_pairs_of(&pairs, per, &ps.x, &ps.y, &ps.h, i);
         }
     }
 
@@ -743,7 +668,6 @@ mod tests {
         };
         let grid = SearchGrid {
             h_max: 0.14,
-            skin: 0.02,
             bounds: GridBounds {
                 x_min: 0.0,
                 x_max: 3.0,
@@ -752,17 +676,11 @@ mod tests {
             },
             periodicity: p,
         };
-        let mut list = NeighbourList::default();
-        list.build(&x, &y, &h, grid, &mut PairTable::default());
+        let mut search = NeighbourSearch::default();
+        let mut pairs = PairTable::default();
+        search.build(&x, &y, &h, grid, &mut pairs);
         for i in 0..n {
-            let mut got: Vec<u32> = list.of(i).to_vec();
-            got.sort();
-            assert_eq!(
-                got,
-                brute_force(&x, &y, &h, p, i, 0.02),
-                "particle {i} at x = {}",
-                x[i]
-            );
+            assert_pairs_of(&pairs, p, &x, &y, &h, i);
         }
     }
 
@@ -793,7 +711,7 @@ mod tests {
             y_min: 0.0,
             period_y: 0.7,
         };
-        let mut list = NeighbourList::default();
+        let mut search = NeighbourSearch::default();
         let b = GridBounds {
             x_min: 0.0,
             x_max: 0.7,
@@ -803,17 +721,15 @@ mod tests {
         let mut pairs = PairTable::default();
         let grid = SearchGrid {
             h_max: 0.2,
-            skin: 0.0,
             bounds: b,
             periodicity: p,
         };
-        list.build(&x, &y, &h, grid, &mut pairs);
-        let mut l0 = list.of(0).to_vec();
-        l0.sort();
-        assert_eq!(l0, vec![0, 1, 2]);
+        search.build(&x, &y, &h, grid, &mut pairs);
+        let l0: Vec<u32> = pairs.of(0).iter().map(|q| q.j).collect();
+        assert_eq!(l0.len(), 3);
         // The fallback scan (3 × 3 cells, an image per candidate) fills the pairs too.
         for i in 0..3 {
-            assert_eq!(pairs.of(i), &expected_pairs(&list, &x, &y, &h, i)[..]);
+            assert_pairs_of(&pairs, p, &x, &y, &h, i);
         }
         assert_eq!(pairs.len(), 9);
     }

@@ -25,7 +25,7 @@
 //! A perfect lattice (Taylor–Green, Poiseuille) is left exactly as it is: its error is zero
 //! before the first move.
 
-use super::{GridBounds, NeighbourList, PairTable, SearchGrid};
+use super::{GridBounds, NeighbourSearch, PairTable, SearchGrid};
 use crate::multiresolution::split_merge::pair_members;
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
@@ -86,7 +86,7 @@ pub fn pack(
         .collect();
     let (x0, y0, m0) = (ps.x.clone(), ps.y.clone(), ps.mass.clone());
     let (members, _) = pair_members(ps);
-    let mut search = NeighbourList::default();
+    let mut search = NeighbourSearch::default();
     let mut pairs = PairTable::default();
     let mut rho = vec![0.0; n];
     let mut report = PackingReport::default();

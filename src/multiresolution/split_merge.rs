@@ -3,7 +3,7 @@
 //! then applied, so the result does not depend on the thread count.
 
 use super::{BufferTotals, BufferZone, Regions};
-use crate::geometry::{NeighbourList, Periodicity};
+use crate::geometry::{PairTable, Periodicity};
 use crate::particles::{Kind, Particle, Particles};
 
 /// Largest distance between two fine particles paired for a merge, in fine diameters.
@@ -185,13 +185,16 @@ pub struct Context<'a> {
 }
 
 /// One pass over the buffers: pair free fine particles in them (and strays), release pairs at
-/// the fine side, merge pairs at the coarse side, split coarse particles that entered. The
-/// neighbour lists are those of the step (a superset of the particles within 1.5 d_s), and
+/// the fine side, merge pairs at the coarse side, split coarse particles that entered. A
+/// partner is looked for among the step's pairs (`step_pairs`, those within the support at the
+/// step's start: every particle within 1.5 d_s now was within the support 2 h_s (2.6 d_s at the
+/// default h = 1.3 d) then,
+/// short of a relative motion of 1.1 d_s in one step), and
 /// `members` is [`pair_members`] of `ps` as it is, found by the step's rigid motion (the
 /// particles have moved since, but kept their indices and pairs).
 pub fn exchange(
     ps: &mut Particles,
-    neighbours: &NeighbourList,
+    step_pairs: &PairTable,
     members: (&[[u32; 2]], &[u32]),
     ctx: Context,
     totals: &mut BufferTotals,
@@ -242,8 +245,8 @@ pub fn exchange(
         } else {
             MATCH_RADIUS * b.fine_diameter
         };
-        for &j in neighbours.of(i) {
-            let j = j as usize;
+        for q in step_pairs.of(i) {
+            let j = q.j as usize;
             if j == i || !free_fluid(ps, j) || ps.level[j] as usize != k {
                 continue;
             }

@@ -2,7 +2,7 @@
 //! (blue clockwise, red counter-clockwise), the cylinder in grey, axes in cylinder diameters.
 //! The field is the Shepard interpolation of the particles' vorticity on the pixel grid.
 
-use crate::geometry::NeighbourList;
+use crate::geometry::NeighbourSearch;
 use crate::kernel::WendlandC2;
 use crate::particles::Kind;
 use crate::solver::Simulation;
@@ -30,13 +30,13 @@ fn diverging(s: f64) -> RGBColor {
 /// Interpolated vorticity at points, from the cell grid of the particles.
 struct Field<'a> {
     sim: &'a Simulation,
-    grid: NeighbourList,
+    grid: NeighbourSearch,
 }
 
 impl<'a> Field<'a> {
     fn new(sim: &'a Simulation) -> Self {
         let ps = sim.particles();
-        let mut grid = NeighbourList::default();
+        let mut grid = NeighbourSearch::default();
         let cell = 2.0 * sim.parameters().h_max;
         grid.build_cells(&ps.x, &ps.y, cell, sim.layout().bounds, sim.periodicity());
         Field { sim, grid }

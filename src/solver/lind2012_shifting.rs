@@ -8,6 +8,12 @@
 //! the same 1 + R for every nearest pair (no shift), while a pair closer than Δp pushes apart
 //! harder. The same loop gives the
 //! vorticity ω_i = ∂v/∂x − ∂u/∂y from ∇v_i = Σ_j V_j (v_j − v_i) ⊗ ∇_i W_ij.
+//!
+//! The sums run at the moved positions over the step's pairs, those within the support at the
+//! step's start (the pair table), with r_ij, h_ij and ∇W computed anew. A pair that came
+//! within the support during the step is left out: it sits in the kernel's outer rim, where
+//! ∇W vanishes as (2 − q)³, and the test below bounds what it adds to the shift. That spares
+//! the search lists with a skin for this one loop (1.43 times the pairs in `seed`).
 
 use crate::kernel::{pair_h, WendlandC2};
 use crate::particles::{Kind, Particles};
@@ -37,6 +43,7 @@ pub(super) struct Shifting {
 pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shifting) {
     let Workspace {
         neighbours,
+        pairs,
         interaction_velocity: uv,
         shift,
         vorticity,
@@ -73,8 +80,8 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
             let (mut cx, mut cy) = (0.0, 0.0);
             // ∇u = (dudx, dudy), ∇v = (dvdx, dvdy)
             let (mut dudx, mut dudy, mut dvdx, mut dvdy) = (0.0, 0.0, 0.0, 0.0);
-            for &j in neighbours.of(i) {
-                let j = j as usize;
+            for q in pairs.of(i) {
+                let j = q.j as usize;
                 if j == i {
                     continue;
                 }
@@ -127,16 +134,15 @@ pub(super) fn vorticity_and_shift(ws: &mut Workspace, ps: &Particles, s: Shiftin
 mod tests {
     use super::*;
     use crate::geometry::Layout;
-    use crate::geometry::{build_initial_particles, NeighbourList, SearchGrid};
+    use crate::geometry::{build_initial_particles, NeighbourSearch, SearchGrid};
     use crate::scene::Scene;
 
-    /// A workspace with the neighbour lists (this skin) and the pair table of the particles.
-    fn workspace_for(ps: &Particles, scene: &Scene, layout: &Layout, skin: f64) -> Workspace {
+    /// A workspace with the pair table of the particles.
+    fn workspace_for(ps: &Particles, scene: &Scene, layout: &Layout) -> Workspace {
         let mut ws = Workspace::default();
-        let mut nl = NeighbourList::default();
+        let mut nl = NeighbourSearch::default();
         let grid = SearchGrid {
             h_max: scene.smoothing_length(),
-            skin,
             bounds: layout.bounds,
             periodicity: layout.periodicity,
         };
@@ -156,7 +162,7 @@ mod tests {
             ps.vx[i] = -omega * (ps.y[i] - 0.5);
             ps.vy[i] = omega * (ps.x[i] - 0.5);
         }
-        let mut ws = workspace_for(&ps, &scene, &layout, 0.1 * scene.smoothing_length());
+        let mut ws = workspace_for(&ps, &scene, &layout);
         crate::boundary::adami2012_walls::interaction_velocities(
             &ps,
             &ws.pairs,
@@ -206,7 +212,7 @@ mod tests {
         };
         let (moved, left) = (at(&ps, 0.5, 0.5), at(&ps, 0.5 - d, 0.5));
         let shifts = |ps: &Particles, r: f64| {
-            let mut ws = workspace_for(ps, &scene, &layout, 0.0);
+            let mut ws = workspace_for(ps, &scene, &layout);
             ws.interaction_velocity = vec![[0.0; 2]; ps.len()];
             let s = Shifting {
                 coefficient: 2.0,
@@ -235,5 +241,73 @@ mod tests {
             away(&plain)
         );
         assert!(anti[left][0] < plain[left][0] && anti[left][0] < 0.0);
+    }
+
+    /// The shift from the step's start pairs, taken at the moved positions, against the shift
+    /// from the pairs of the moved positions themselves: the pairs that came within the
+    /// support during the step (left out by the first) add almost nothing. A disordered
+    /// lattice (jostled by ±0.25 d), each particle moved by up to ±0.1 d per axis — the
+    /// motion of a step at speed 2 U with Δt = 0.01 and d = 0.1 — with a velocity field of
+    /// unit size.
+    #[test]
+    fn pairs_entering_the_support_during_the_step_add_little_to_the_shift() {
+        let scene = Scene::load("taylor-green").unwrap();
+        let (mut ps, layout, _) = build_initial_particles(&scene);
+        let d = layout.dx;
+        let per = layout.periodicity;
+        let mut seed = 0x9E3779B97F4A7C15u64;
+        let mut rng = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..ps.len() {
+            (ps.x[i], ps.y[i]) = per.wrap(ps.x[i] + 0.5 * d * rng(), ps.y[i] + 0.5 * d * rng());
+            ps.vx[i] = (2.0 * std::f64::consts::PI * ps.y[i]).sin() + 0.2 * rng();
+            ps.vy[i] = (2.0 * std::f64::consts::PI * ps.x[i]).cos() + 0.2 * rng();
+        }
+        let mut start = workspace_for(&ps, &scene, &layout);
+        for i in 0..ps.len() {
+            (ps.x[i], ps.y[i]) = per.wrap(ps.x[i] + 0.2 * d * rng(), ps.y[i] + 0.2 * d * rng());
+        }
+        let mut moved = workspace_for(&ps, &scene, &layout);
+        let velocities: Vec<[f64; 2]> = (0..ps.len()).map(|i| [ps.vx[i], ps.vy[i]]).collect();
+        let s = Shifting {
+            coefficient: 2.0,
+            max_shift: 1.0,
+            dt: 0.01,
+            rho0: scene.fluid.density,
+            reference_speed: 1.0,
+            anti_clumping: 0.0,
+            h_factor: scene.particles.h_factor,
+        };
+        for ws in [&mut start, &mut moved] {
+            ws.interaction_velocity = velocities.clone();
+            vorticity_and_shift(ws, &ps, s);
+        }
+        let largest = |f: &dyn Fn(usize) -> f64| (0..ps.len()).map(f).fold(0.0, f64::max);
+        let norm = |v: [f64; 4], k: usize| v[k].hypot(v[k + 1]);
+        let shift = largest(&|i| norm(moved.shift[i], 0));
+        let shift_error = largest(&|i| {
+            let (a, b) = (start.shift[i], moved.shift[i]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        });
+        let correction = largest(&|i| norm(moved.shift[i], 2));
+        let correction_error = largest(&|i| {
+            let (a, b) = (start.shift[i], moved.shift[i]);
+            (a[2] - b[2]).hypot(a[3] - b[3])
+        });
+        let vorticity = largest(&|i| moved.vorticity[i].abs());
+        let vorticity_error = largest(&|i| (start.vorticity[i] - moved.vorticity[i]).abs());
+        eprintln!(
+            "largest shift {shift:.3e}, its largest error {shift_error:.3e}; velocity \
+             correction {correction:.3e} / {correction_error:.3e}; vorticity {vorticity:.3e} / \
+             {vorticity_error:.3e}"
+        );
+        assert!(shift > 0.0 && correction > 0.0 && vorticity > 0.0);
+        assert!(shift_error < 5e-3 * shift);
+        assert!(correction_error < 5e-3 * correction);
+        assert!(vorticity_error < 5e-3 * vorticity);
     }
 }

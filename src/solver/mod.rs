@@ -14,7 +14,7 @@ use crate::boundary::cylinder_contact::{push_out_of_body, Body, Contacts};
 use crate::boundary::open_strips::{OpenStrips, OutletFace, StripExchange};
 use crate::diagnostics::{cylinder_force, probe_values, Force, ProbeValues};
 use crate::geometry::{
-    build_initial_particles, pack, GridBounds, Layout, NeighbourList, Packing, PackingReport,
+    build_initial_particles, pack, GridBounds, Layout, NeighbourSearch, Packing, PackingReport,
     PairTable, Periodicity, SearchGrid,
 };
 use crate::multiresolution::rigid_pairs::{move_pair, PairMotion};
@@ -129,7 +129,7 @@ pub struct RunTotals {
 /// Scratch memory of the step: owned by the simulation, never part of its state.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Workspace {
-    pub neighbours: NeighbourList,
+    pub neighbours: NeighbourSearch,
     /// Interacting pairs at the step's start.
     pub pairs: PairTable,
     /// Summation density at the step's start.
@@ -281,7 +281,6 @@ impl Simulation {
             &mut particles,
             SearchGrid {
                 h_max: params.h_max,
-                skin: 0.0,
                 bounds: layout.bounds,
                 periodicity: layout.periodicity,
             },
@@ -373,7 +372,7 @@ impl Simulation {
     /// Advance one step of size `dt`, at most the stable step `stable_dt`.
     fn step_with(&mut self, dt: f64, stable_dt: f64) -> Result<StepReport, SimError> {
         let t0 = Instant::now();
-        let reordered = self.find_neighbours(dt);
+        let reordered = self.find_neighbours();
         let strip_velocities = self.strip_velocities();
         let bulk_before = (self.bulk_acceleration, self.bulk_inflow);
         (self.bulk_acceleration, self.bulk_inflow) = self.bulk_flow_acceleration(dt, stable_dt);
@@ -496,15 +495,11 @@ impl Simulation {
         }
     }
 
-    /// Cell lists at the step's start with a skin covering this step's motion and shift.
+    /// The step's pairs at its start positions (the pair table).
     /// Returns the reordering of the particles when this step sorted them.
-    fn find_neighbours(&mut self, dt: f64) -> Option<Vec<u32>> {
-        let vmax = self.max_speed();
-        let shift = self.scene.solver.max_shift * self.params.h_max;
-        let skin = (2.0 * (vmax * dt + shift) + 0.05 * self.params.h_min).min(self.params.h_min);
+    fn find_neighbours(&mut self) -> Option<Vec<u32>> {
         let grid = SearchGrid {
             h_max: self.params.h_max,
-            skin,
             bounds: self.layout.bounds,
             periodicity: self.periodicity,
         };
@@ -759,7 +754,7 @@ impl Simulation {
         let ws = &self.workspace;
         split_merge::exchange(
             &mut self.particles,
-            &ws.neighbours,
+            &ws.pairs,
             (&ws.pair_members, &ws.pair_orphans),
             ctx,
             &mut self.totals.buffers,
@@ -1059,12 +1054,6 @@ impl Simulation {
     pub fn fluid_mass(&self) -> f64 {
         self.particles.mass_of(Kind::Fluid)
     }
-    /// Neighbour pairs of the last step (self pairs included): within the pair's support plus
-    /// the lists' skin.
-    pub fn neighbour_pairs(&self) -> usize {
-        self.workspace.neighbours.pair_count()
-    }
-
     /// Interacting pairs of the last step (self pairs included): the pair table, within the
     /// pair's support h_i + h_j, that the step's loops run over.
     pub fn interacting_pairs(&self) -> usize {
