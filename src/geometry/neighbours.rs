@@ -288,7 +288,7 @@ impl NeighbourSearch {
         }
     }
 
-    /// Only the cell grid (no neighbour lists): cells at least `cell` wide, for point queries
+    /// Only the cell grid (no pairs): cells at least `cell` wide, for point queries
     /// with [`Self::for_each_candidate`] within that distance.
     pub fn build_cells(
         &mut self,

@@ -66,8 +66,7 @@ pub(crate) const ROWS_PER_CHUNK: usize = 256;
 /// consecutive particles: the loops over pairs stream through memory, and a strided layout's
 /// unused tails — up to half the table where particle sizes mix and one row is much longer
 /// than the mean — cost no memory traffic. The neighbour search writes each chunk as it scans
-/// (`NeighbourSearch::build`), so the rows need no second pass over the lists to be
-/// counted, filtered and laid out.
+/// (`NeighbourSearch::build`): no lists are kept beside it, and no second pass lays it out.
 #[derive(Debug, Clone, Default)]
 pub struct PairTable {
     chunks: Vec<Vec<Pair>>,
