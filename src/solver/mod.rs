@@ -152,6 +152,12 @@ pub(crate) struct Workspace {
     pub target_change: Vec<f64>,
     pub residual: Vec<f64>,
     pub p: Vec<f64>,
+    /// The step's boundary particles (walls and strips), whose pressure is extrapolated from
+    /// the fluid's in each of the corrector's dozen evaluations: a few per cent of the
+    /// particles, so those passes skip the fluid.
+    pub boundary: Vec<u32>,
+    /// Their extrapolated pressures, in the order of `boundary`.
+    pub boundary_values: Vec<f64>,
     pub p_boundary: Vec<f64>,
     /// The fluid at each outlet particle's face point (`solver.outlet_pressure`).
     pub outlet_face: OutletFace,

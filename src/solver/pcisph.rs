@@ -136,6 +136,9 @@ impl Simulation {
         let ws = &mut self.workspace;
         let n = ps.len();
         let rho_rest = self.params.rho_rest;
+        ws.boundary.clear();
+        ws.boundary
+            .extend((0..n as u32).filter(|&i| ps.kind[i as usize] != Kind::Fluid));
         ws.p.clear();
         ws.ap.clear();
         let memory = self.scene.solver.pressure_memory;
@@ -839,57 +842,60 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, c: StepCons
         pairs,
         rho_start,
         p,
+        boundary,
+        boundary_values,
         p_boundary,
         outlet_face,
         ..
     } = ws;
-    p_boundary.resize(ps.len(), 0.0);
     let fluid_p: &[f64] = p;
-    p_boundary.par_iter_mut().enumerate().for_each(|(i, pb)| {
-        match ps.kind[i] {
-            Kind::Fluid => return,
-            // The outlet: the face's pressure less its mean (below), or with
-            // `solver.outlet_pressure = "reference"` the reference pressure 0.
-            Kind::Outlet => {
-                *pb = 0.0;
-                return;
-            }
-            Kind::Wall | Kind::Inlet => {}
-        }
-        let (mut sw, mut sp, mut srx, mut sry) = (0.0, 0.0, 0.0, 0.0);
-        for q in pairs.of(i) {
-            let j = q.j as usize;
-            if ps.kind[j] != Kind::Fluid {
-                continue;
-            }
-            sw += q.w();
-            sp += fluid_p[j] * q.w();
-            srx += rho_start[j] * q.dx() * q.w();
-            sry += rho_start[j] * q.dy() * q.w();
-        }
-        // The inflow strip accelerates with the bulk flow: only the rest presses on it.
-        let fx = if ps.kind[i] == Kind::Inlet {
-            body[0] - c.bulk
-        } else {
-            body[0]
-        };
-        *pb = if sw > 0.0 {
-            (sp + fx * srx + body[1] * sry) / sw
-        } else {
-            0.0
-        };
-    });
+    boundary_values.resize(boundary.len(), 0.0);
+    boundary_values
+        .par_iter_mut()
+        .zip(boundary.par_iter())
+        .for_each(|(pb, &i)| {
+            let i = i as usize;
+            *pb = match ps.kind[i] {
+                // The outlet (the list holds no fluid): the face's pressure less its mean
+                // (below), or with `solver.outlet_pressure = "reference"` the reference
+                // pressure 0.
+                Kind::Outlet | Kind::Fluid => 0.0,
+                Kind::Wall | Kind::Inlet => {
+                    let (mut sw, mut sp, mut srx, mut sry) = (0.0, 0.0, 0.0, 0.0);
+                    for q in pairs.of(i) {
+                        let j = q.j as usize;
+                        if ps.kind[j] != Kind::Fluid {
+                            continue;
+                        }
+                        sw += q.w();
+                        sp += fluid_p[j] * q.w();
+                        srx += rho_start[j] * q.dx() * q.w();
+                        sry += rho_start[j] * q.dy() * q.w();
+                    }
+                    // The inflow strip accelerates with the bulk flow: only the rest presses on it.
+                    let fx = if ps.kind[i] == Kind::Inlet {
+                        body[0] - c.bulk
+                    } else {
+                        body[0]
+                    };
+                    if sw > 0.0 {
+                        (sp + fx * srx + body[1] * sry) / sw
+                    } else {
+                        0.0
+                    }
+                }
+            };
+        });
+    p_boundary.resize(ps.len(), 0.0);
+    for (&i, &pb) in boundary.iter().zip(boundary_values.iter()) {
+        p_boundary[i as usize] = pb;
+    }
     if c.outlet_fixed_mean {
         outlet_face.fixed_mean_pressure(fluid_p, p_boundary);
     }
-    p.par_iter_mut()
-        .zip(p_boundary.par_iter())
-        .enumerate()
-        .for_each(|(i, (pi, &pb))| {
-            if ps.kind[i] != Kind::Fluid {
-                *pi = pb;
-            }
-        });
+    for &i in boundary.iter() {
+        p[i as usize] = p_boundary[i as usize];
+    }
 }
 
 /// a_p,i = − c Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij (difference form), c the lattice
