@@ -506,19 +506,12 @@ mod tests {
         }
     }
 
-    /// Every j with |x_i − x_j| < h_i + h_j + extra (minimum image), by brute force, sorted.
-    fn brute_force(
-        x: &[f64],
-        y: &[f64],
-        h: &[f64],
-        p: Periodicity,
-        i: usize,
-        extra: f64,
-    ) -> Vec<u32> {
+    /// Every j with |x_i − x_j| < h_i + h_j (minimum image), by brute force, sorted.
+    fn brute_force(x: &[f64], y: &[f64], h: &[f64], p: Periodicity, i: usize) -> Vec<u32> {
         (0..x.len())
             .filter(|&j| {
                 let (dx, dy) = p.delta(x[i], y[i], x[j], y[j]);
-                let reach = h[i] + h[j] + extra;
+                let reach = h[i] + h[j];
                 dx * dx + dy * dy < reach * reach
             })
             .map(|j| j as u32)
@@ -563,7 +556,7 @@ mod tests {
         got.sort();
         assert_eq!(
             got,
-            brute_force(x, y, h, p, i, 0.0),
+            brute_force(x, y, h, p, i),
             "particle {i} at ({}, {})",
             x[i],
             y[i]
