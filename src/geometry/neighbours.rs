@@ -718,8 +718,9 @@ mod tests {
             periodicity: p,
         };
         search.build(&x, &y, &h, grid, &mut pairs);
-        let l0: Vec<u32> = pairs.of(0).iter().map(|q| q.j).collect();
-        assert_eq!(l0.len(), 3);
+        let mut l0: Vec<u32> = pairs.of(0).iter().map(|q| q.j).collect();
+        l0.sort();
+        assert_eq!(l0, vec![0, 1, 2]);
         // The fallback scan (3 × 3 cells, an image per candidate) fills the pairs too.
         for i in 0..3 {
             assert_pairs_of(&pairs, p, &x, &y, &h, i);
