@@ -187,9 +187,8 @@ pub struct Context<'a> {
 /// One pass over the buffers: pair free fine particles in them (and strays), release pairs at
 /// the fine side, merge pairs at the coarse side, split coarse particles that entered. A
 /// partner is looked for among the step's pairs (`step_pairs`, those within the support at the
-/// step's start: every particle within 1.5 d_s now was within the support 2 h_s (2.6 d_s at the
-/// default h = 1.3 d) then,
-/// short of a relative motion of 1.1 d_s in one step), and
+/// step's start: every particle within 1.5 d_s now was within the support 2 h_s, 2.6 d_s at the
+/// default h = 1.3 d, then, short of a relative motion of 1.1 d_s in one step), and
 /// `members` is [`pair_members`] of `ps` as it is, found by the step's rigid motion (the
 /// particles have moved since, but kept their indices and pairs).
 pub fn exchange(
