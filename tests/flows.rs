@@ -232,6 +232,46 @@ fn forces_do_not_depend_on_the_thread_count() {
     assert_bitwise_equal(&one, &two);
 }
 
+/// With each particle's kernel gradient correction (`solver.gradient_correction = "kernel"`)
+/// the cylinder run is as stable and plausible as with the lattice's scalar, its forces do not
+/// depend on the thread count, and they differ from the lattice path's (the option is live).
+#[test]
+fn the_kernel_gradient_correction_is_stable_and_deterministic() {
+    let kernel = small_cylinder()
+        .with_overrides(&["solver.gradient_correction=\"kernel\"".into()])
+        .unwrap();
+    let run = |scene: &Scene, threads: usize, steps: usize| {
+        on_threads(threads, || {
+            let mut sim = Simulation::new(scene).unwrap();
+            let mut worst = 0.0f64;
+            let forces: Vec<_> = (0..steps)
+                .map(|_| {
+                    let r = sim.step().unwrap();
+                    worst = worst.max(r.relaxation.max_error);
+                    r.force
+                })
+                .collect();
+            assert_mass_books(&sim);
+            (forces, worst)
+        })
+    };
+    let (one, _) = run(&kernel, 1, 20);
+    let (two, _) = run(&kernel, 2, 20);
+    assert_bitwise_equal(&one, &two);
+    let (lattice, _) = run(&small_cylinder(), 2, 20);
+    assert!(one.iter().zip(&lattice).any(|(a, b)| a.fx != b.fx));
+    // To t = 2.5 in the free stream: past the start's transient.
+    let (forces, worst) = run(&in_free_stream(kernel), 2, 250);
+    let late = &forces[150..];
+    let mean = late.iter().map(|f| f.cd).sum::<f64>() / late.len() as f64;
+    eprintln!(
+        "kernel correction: mean Cd over t in [1.5, 2.5] {mean:.3}, worst density error {worst:.3}"
+    );
+    assert!(forces.iter().all(|f| f.cd.is_finite() && f.cl.is_finite()));
+    assert!(worst < 0.2, "density error {worst}");
+    assert!(mean > 0.8 && mean < 4.0, "mean Cd {mean}");
+}
+
 /// A restored state replays the following steps bitwise (the step depends on the state only).
 #[test]
 fn restored_state_replays_bitwise() {

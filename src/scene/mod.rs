@@ -366,6 +366,27 @@ pub struct Solver {
     /// cylinder run as a core left (docs/stability.md). A periodic box has no outlet.
     #[serde(default)]
     pub outlet_pressure: OutletPressure,
+    /// How the pressure gradient and the velocity divergence of the density relaxation are
+    /// corrected for the kernel's truncation. `lattice` (the default): one scalar for every
+    /// particle, the perfect square lattice's, on the pressure gradient only. `kernel`: each
+    /// fluid particle's own correction matrix L_i = (−Σ_j V_j r_ij ⊗ ∇_i W_ij)⁻¹ (Bonet & Lok
+    /// 1999) on both, which makes them exact for linear fields however disordered the
+    /// particles are: a third less lift noise in the cylinder wakes, 2–5 % more mean drag, and
+    /// a Taylor–Green box that gains energy sooner once its lattice degenerates
+    /// (docs/validation.md, "The kernel gradient correction").
+    #[serde(default)]
+    pub gradient_correction: GradientCorrection,
+}
+
+/// The correction of the relaxation's gradients (`solver.gradient_correction`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientCorrection {
+    /// The square lattice's scalar, for the pressure gradient only.
+    #[default]
+    Lattice,
+    /// Each fluid particle's correction matrix, for the pressure gradient and the divergence.
+    Kernel,
 }
 
 /// The outlet strip's pressure (`solver.outlet_pressure`).
@@ -394,6 +415,7 @@ impl Default for Solver {
             density_error_limit: default_density_error_limit(),
             hydrostatic_balance: false,
             outlet_pressure: OutletPressure::default(),
+            gradient_correction: GradientCorrection::default(),
         }
     }
 }
@@ -1152,6 +1174,28 @@ mod tests {
         );
         let e = set("\"zero\"").unwrap_err();
         assert_eq!(e.key, "solver.outlet_pressure", "{e}");
+    }
+
+    #[test]
+    fn gradient_correction_is_the_lattice_scalar_unless_set() {
+        let scene = Scene::load("seed").unwrap();
+        assert_eq!(
+            scene.solver.gradient_correction,
+            GradientCorrection::Lattice
+        );
+        assert!(!scene.to_toml().contains("gradient_correction = \"kernel\""));
+        let set =
+            |value: &str| scene.with_overrides(&[format!("solver.gradient_correction={value}")]);
+        let kernel = set("\"kernel\"").unwrap();
+        assert_eq!(
+            kernel.solver.gradient_correction,
+            GradientCorrection::Kernel
+        );
+        assert!(kernel
+            .to_toml()
+            .contains("gradient_correction = \"kernel\""));
+        let e = set("\"none\"").unwrap_err();
+        assert_eq!(e.key, "solver.gradient_correction", "{e}");
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The simulation: state, the step, and the co-simulation controls (inflow, frame acceleration).
 
 mod band_lu;
+mod bonet1999_gradient_correction;
 mod coarse;
 pub mod hydrostatic;
 mod lind2012_shifting;
@@ -134,6 +135,10 @@ pub(crate) struct Workspace {
     pub pairs: PairTable,
     /// Summation density at the step's start.
     pub rho_start: Vec<f64>,
+    /// The volumes m/ρ of the step's start, and each fluid particle's kernel gradient
+    /// correction (`solver.gradient_correction = "kernel"`).
+    pub start_volume: Vec<f64>,
+    pub gradient_correction: Vec<bonet1999_gradient_correction::Correction>,
     /// The step's pressure operator.
     pub operator: pcisph::SparseOperator,
     /// Pressure operator applied to the current pressure.

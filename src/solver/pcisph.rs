@@ -27,15 +27,23 @@
 //! * The pressure force is the difference form −Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij: a
 //!   uniform pressure exerts no force, so the negative pressure of the wake cannot pull
 //!   particles together (tensile instability).
+//! * The pressure gradient carries the perfect lattice's scalar correction (by default), or,
+//!   with `solver.gradient_correction = "kernel"`, the gradient and the divergence of the
+//!   predicted density carry each fluid particle's kernel gradient correction
+//!   (`bonet1999_gradient_correction.rs`): on disordered particles the uncorrected divergence
+//!   reads a divergence-free shear as a compression, and the pressure that removes it is noise
+//!   that the force on the cylinder carries. The lattice path is bitwise the solver before
+//!   2026-12-19.
 
 use crate::geometry::ROWS_PER_CHUNK;
 use crate::kernel::WendlandC2;
 use crate::particles::{Kind, Particles};
 use rayon::prelude::*;
 
+use super::bonet1999_gradient_correction as kgc;
 use super::vectors::{axpy, axpy_then_dot, copy_into, masked_dot, masked_sum, scale_into};
 use super::{Simulation, Workspace};
-use crate::scene::{OutletPressure, RelaxationMethod};
+use crate::scene::{GradientCorrection, OutletPressure, RelaxationMethod};
 
 /// Σ_j |∇W_ij|² + |Σ_j ∇W_ij|² over a full square-lattice neighbourhood of spacing 1 with
 /// h = h_factor (the prototype particle of PCISPH). For spacing d the sums scale as d⁻⁶, which
@@ -111,6 +119,12 @@ struct StepConstants {
     bulk: f64,
     /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
     correction: f64,
+    /// Each fluid particle's own correction of the pressure gradient and the divergence
+    /// (`ws.gradient_correction`) instead of the lattice's scalar for the gradient alone.
+    kernel_correction: bool,
+    /// ρ_rest / ρ0: the summation density reads the resting lattice ρ_rest = 1.0105 ρ0 (the
+    /// lattice's kernel sum), while the fluid's inertia is its mass per area, ρ0.
+    rest_over_rho0: f64,
     /// `solver.outlet_pressure = "fixed-mean"`: the outlet's pressure follows the face's.
     outlet_fixed_mean: bool,
 }
@@ -168,20 +182,28 @@ impl Simulation {
         let share = (dt / stable_dt).min(1.0);
         let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
+        let correction = self.params.pressure_lattice_correction;
+        let kernel_correction = self.scene.solver.gradient_correction == GradientCorrection::Kernel;
+        if kernel_correction {
+            // The lattice's scalar without its density factor, which the acceleration applies
+            // apart (`pressure_acceleration`): on a perfect lattice it is L_i.
+            set_gradient_corrections(ws, ps, correction * self.params.rho0 / rho_rest);
+        }
         if share < 1.0 {
-            keep_compression(ws, ps, dt * (1.0 - share));
+            keep_compression(ws, ps, dt * (1.0 - share), kernel_correction);
         }
         let (iterations, tolerance) = match self.scene.solver.tolerance {
             Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
             None => (self.scene.solver.iterations, None),
         };
-        let correction = self.params.pressure_lattice_correction;
         let constants = StepConstants {
             dt,
             rho_rest,
             body,
             bulk: self.bulk_acceleration,
             correction,
+            kernel_correction,
+            rest_over_rho0: rho_rest / self.params.rho0,
             outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
         };
         let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum, correction);
@@ -286,7 +308,7 @@ fn gmres(
         ws.ap.clear();
         ws.ap.resize(n, [0.0; 2]);
         predict_velocities(ws, ps, dt);
-        predict_density(ws, ps, dt, rho_rest);
+        predict_density(ws, ps, dt, rho_rest, constants.kernel_correction);
     } else {
         evaluate(ws, ps, constants);
     }
@@ -717,50 +739,91 @@ fn set_density_targets(
         });
 }
 
-/// Let a short step keep part of the starting velocity's compression rate: the target moves by
-/// `span` Σ_j m_j (vⁿ_i − vⁿ_j) · ∇_i W_ij (fluid particles).
-fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64) {
+/// The volumes m/ρⁿ of the step's start and each fluid particle's kernel gradient correction
+/// L_i (`solver.gradient_correction = "kernel"`); where M_i is not safely invertible, and for
+/// boundary particles, the perfect lattice's L, `lattice`.
+fn set_gradient_corrections(ws: &mut Workspace, ps: &Particles, lattice: f64) {
     let Workspace {
         pairs,
-        target_change,
-        ..
-    } = ws;
-    target_change.par_iter_mut().enumerate().for_each(|(i, t)| {
-        if ps.kind[i] != Kind::Fluid {
-            return;
-        }
-        // The velocities of `predict_velocities` without this step's accelerations.
-        let v = |j: usize| match ps.kind[j] {
-            Kind::Wall => (0.0, 0.0),
-            _ => (ps.vx[j], ps.vy[j]),
-        };
-        let (ui, vi) = v(i);
-        let mut rate = 0.0;
-        for q in pairs.of(i) {
-            let (uj, vj) = v(q.j as usize);
-            rate += ps.mass[q.j as usize] * q.g() * ((ui - uj) * q.dx() + (vi - vj) * q.dy());
-        }
-        *t += span * rate;
-    });
-}
-
-/// ρ*_i = ρⁿ_i + Δt Σ_j m_j (v*_i − v*_j) · ∇_i W_ij for the fluid, and the residual
-/// r_i = ρ_target,i − ρ*_i (0 for boundary particles).
-fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
-    let Workspace {
-        pairs,
-        vxs,
-        vys,
         rho_start,
-        rho_star,
-        target_change,
-        residual,
+        start_volume,
+        gradient_correction,
         ..
     } = ws;
     let n = ps.len();
+    start_volume.clear();
+    start_volume.par_extend((0..n).into_par_iter().map(|i| ps.mass[i] / rho_start[i]));
+    let volume: &[f64] = start_volume;
+    gradient_correction.clear();
+    gradient_correction.par_extend((0..n).into_par_iter().map(|i| {
+        let own = (ps.kind[i] == Kind::Fluid)
+            .then(|| kgc::correction_matrix(pairs.of(i), volume, lattice))
+            .flatten();
+        own.unwrap_or(kgc::isotropic(lattice))
+    }));
+}
+
+/// The compression rate dρ_i/dt of fluid particle i at the velocities `u` (u_i = `ui`): with the
+/// kernel correction ρ_i L_i-corrected −∇·u ([`kgc::compression`]), else the time derivative of
+/// the summation density, Σ_j m_j (u_i − u_j) · ∇_i W_ij.
+#[inline(always)]
+fn compression_rate(
+    ws: &Workspace,
+    ps: &Particles,
+    i: usize,
+    kernel_correction: bool,
+    ui: [f64; 2],
+    u: impl Fn(usize) -> [f64; 2],
+) -> f64 {
+    let pairs = ws.pairs.of(i);
+    if kernel_correction {
+        return ws.rho_start[i]
+            * kgc::compression(pairs, &ws.start_volume, ws.gradient_correction[i], ui, u);
+    }
+    let mut rate = 0.0;
+    for q in pairs {
+        let j = q.j as usize;
+        let [uj, vj] = u(j);
+        rate += ps.mass[j] * q.g() * ((ui[0] - uj) * q.dx() + (ui[1] - vj) * q.dy());
+    }
+    rate
+}
+
+/// Let a short step keep part of the starting velocity's compression rate: the target moves by
+/// `span` dρ_i/dt at vⁿ ([`compression_rate`]; fluid particles).
+fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64, kernel_correction: bool) {
+    let mut target_change = std::mem::take(&mut ws.target_change);
+    let ws_ref = &*ws;
+    // The velocities of `predict_velocities` without this step's accelerations.
+    let v = |j: usize| match ps.kind[j] {
+        Kind::Wall => [0.0, 0.0],
+        _ => [ps.vx[j], ps.vy[j]],
+    };
+    target_change.par_iter_mut().enumerate().for_each(|(i, t)| {
+        if ps.kind[i] == Kind::Fluid {
+            *t += span * compression_rate(ws_ref, ps, i, kernel_correction, v(i), v);
+        }
+    });
+    ws.target_change = target_change;
+}
+
+/// ρ*_i = ρⁿ_i + Δt dρ_i/dt at v* ([`compression_rate`]) for the fluid, and the residual
+/// r_i = ρ_target,i − ρ*_i (0 for boundary particles).
+fn predict_density(
+    ws: &mut Workspace,
+    ps: &Particles,
+    dt: f64,
+    rho_rest: f64,
+    kernel_correction: bool,
+) {
+    let n = ps.len();
+    let mut rho_star = std::mem::take(&mut ws.rho_star);
+    let mut residual = std::mem::take(&mut ws.residual);
     rho_star.resize(n, rho_rest);
     residual.resize(n, 0.0);
-    (&mut *rho_star, &mut *residual)
+    let ws_ref = &*ws;
+    let v = |j: usize| [ws_ref.vxs[j], ws_ref.vys[j]];
+    (&mut rho_star[..], &mut residual[..])
         .into_par_iter()
         .enumerate()
         .for_each(|(i, (rho, res))| {
@@ -769,17 +832,14 @@ fn predict_density(ws: &mut Workspace, ps: &Particles, dt: f64, rho_rest: f64) {
                 *res = 0.0;
                 return;
             }
-            let (ui, vi) = (vxs[i], vys[i]);
-            let mut rate = 0.0;
-            for q in pairs.of(i) {
-                let j = q.j as usize;
-                rate += ps.mass[j] * q.g() * ((ui - vxs[j]) * q.dx() + (vi - vys[j]) * q.dy());
-            }
-            *rho = rho_start[i] + dt * rate;
+            let rate = compression_rate(ws_ref, ps, i, kernel_correction, v(i), v);
+            *rho = ws_ref.rho_start[i] + dt * rate;
             // As a difference of changes, not of densities: in a step of 1e-9 the changes are
             // ~1e-18 of ρ, below its rounding.
-            *res = target_change[i] - dt * rate;
+            *res = ws_ref.target_change[i] - dt * rate;
         });
+    ws.rho_star = rho_star;
+    ws.residual = residual;
 }
 
 /// Mean |ρ* − ρ_target|, mean |ρ* − ρ_rest| and max |ρ* − ρ_rest| over the fluid, relative to
@@ -803,9 +863,9 @@ fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f
 /// acceleration, predicted velocities, predicted density and its residual.
 fn evaluate(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
     extrapolate_boundary_pressure(ws, ps, c);
-    pressure_acceleration(ws, ps, c.correction);
+    pressure_acceleration(ws, ps, c);
     predict_velocities(ws, ps, c.dt);
-    predict_density(ws, ps, c.dt, c.rho_rest);
+    predict_density(ws, ps, c.dt, c.rho_rest, c.kernel_correction);
 }
 
 /// Without an outlet nothing fixes the level of the pressure: a closed or periodic box cannot
@@ -898,12 +958,17 @@ fn extrapolate_boundary_pressure(ws: &mut Workspace, ps: &Particles, c: StepCons
     }
 }
 
-/// a_p,i = − c Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij (difference form), c the lattice
-/// correction ([`pressure_lattice_correction`]).
-fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, correction: f64) {
+/// a_p,i = −∇p_i / ρ_i from the difference form Σ_j V_j (p_j − p_i) ∇_i W_ij: corrected by each
+/// fluid particle's L_i ([`kgc::gradient`]) and divided by ρ_i ρ0/ρ_rest, the density the
+/// fluid's mass gives; or corrected by the lattice's scalar c, which takes in both,
+/// − c Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij ([`pressure_lattice_correction`]). On a perfect
+/// lattice the two are the same.
+fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
     let Workspace {
         pairs,
         rho_start,
+        start_volume,
+        gradient_correction,
         p,
         ap,
         ..
@@ -915,12 +980,18 @@ fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, correction: f64) {
             return;
         }
         let (rho_i, p_i) = (rho_start[i], p[i]);
+        if c.kernel_correction {
+            let [gx, gy] = kgc::gradient(pairs.of(i), start_volume, gradient_correction[i], p_i, p);
+            let scale = -c.rest_over_rho0 / rho_i;
+            *a = [scale * gx, scale * gy];
+            return;
+        }
         let (mut ax, mut ay) = (0.0, 0.0);
         for q in pairs.of(i) {
             let j = q.j as usize;
-            let c = -correction * ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
-            ax += c * q.dx();
-            ay += c * q.dy();
+            let k = -c.correction * ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
+            ax += k * q.dx();
+            ay += k * q.dy();
         }
         *a = [ax, ay];
     });
