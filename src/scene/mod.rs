@@ -371,7 +371,7 @@ pub struct Solver {
     /// particle, the perfect square lattice's, on the pressure gradient only. `kernel`: each
     /// fluid particle's own correction matrix L_i = (−Σ_j V_j r_ij ⊗ ∇_i W_ij)⁻¹ (Bonet & Lok
     /// 1999) on both, which makes them exact for linear fields however disordered the
-    /// particles are: a third less lift noise in the cylinder wakes, 2–5 % more mean drag, and
+    /// particles are: a third less lift noise in the cylinder wakes, 2–9 % more mean drag, and
     /// a Taylor–Green box that gains energy sooner once its lattice degenerates
     /// (docs/validation.md, "The kernel gradient correction").
     #[serde(default)]

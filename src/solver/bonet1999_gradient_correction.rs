@@ -16,11 +16,11 @@
 //!
 //! With L_i = M_i⁻¹ both operators are exact for linear fields whatever the arrangement
 //! (`solver.gradient_correction = "kernel"`). In a steady wake this took a third off the lift's
-//! and the drag's noise, and in the shedding wakes a third off the Cl ratio, for 2–5 % more
+//! and the drag's noise, and in the shedding wakes a third off the Cl ratio, for 2–9 % more
 //! mean drag; a Taylor–Green box, whose lattice degenerates along its stagnation lines, gains
-//! energy sooner (docs/validation.md, "The kernel gradient correction"). The uncorrected
-//! operators' errors there are what resists the degeneration: so it is an option, not the
-//! default.
+//! energy sooner (docs/validation.md, "The kernel gradient correction"); so it is an option,
+//! not the default. (Likely, though not traced: the uncorrected operators respond to a
+//! lattice's anisotropy, and that response resists the degeneration.)
 
 use crate::geometry::Pair;
 
