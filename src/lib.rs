@@ -25,6 +25,8 @@ pub mod scene;
 pub mod solver;
 #[cfg(feature = "cli")]
 pub mod study;
+#[cfg(test)]
+mod test_random;
 
 pub use diagnostics::{Force, ProbeValues};
 

@@ -454,13 +454,7 @@ fn ceil_positive(t: f64) -> i64 {
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers for tests (xorshift).
-    fn rng(seed: &mut u64) -> f64 {
-        *seed ^= *seed << 13;
-        *seed ^= *seed >> 7;
-        *seed ^= *seed << 17;
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::test_random::uniform as rng;
 
     #[test]
     fn floor_to_i64_is_the_floor() {

@@ -99,12 +99,7 @@ mod tests {
     fn solves_as_the_dense_lu() {
         let (n, b) = (60, 7);
         let mut seed = 12345u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::test_random::uniform(&mut seed);
         let mut dense = vec![0.0; n * n];
         for r in 0..n {
             let mut off = 0.0;

@@ -114,17 +114,13 @@ mod tests {
     use crate::solver::pcisph::{lattice_density_factor, pressure_lattice_correction};
 
     /// A periodic box of n × n particles of spacing d, each moved by up to ±`jitter` d per axis
-    /// (a fixed pseudo-random sequence), with the pair table of h = 1.3 d and the volumes d².
+    /// (a fixed pseudo-random sequence), with the pair table of h = 1.3 d and the volumes of the
+    /// resting lattice.
     fn jittered_box(n: usize, jitter: f64) -> (Vec<f64>, Vec<f64>, PairTable, Vec<f64>) {
         let d = 0.1;
         let period = n as f64 * d;
         let mut state = 0x9E3779B97F4A7C15u64;
-        let mut rng = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = || crate::test_random::uniform(&mut state) - 0.5;
         let (mut x, mut y) = (Vec::new(), Vec::new());
         for a in 0..n {
             for b in 0..n {

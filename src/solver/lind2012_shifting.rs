@@ -256,12 +256,7 @@ mod tests {
         let d = layout.dx;
         let per = layout.periodicity;
         let mut seed = 0x9E3779B97F4A7C15u64;
-        let mut rng = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = || crate::test_random::uniform(&mut seed) - 0.5;
         for i in 0..ps.len() {
             (ps.x[i], ps.y[i]) = per.wrap(ps.x[i] + 0.5 * d * rng(), ps.y[i] + 0.5 * d * rng());
             ps.vx[i] = (2.0 * std::f64::consts::PI * ps.y[i]).sin() + 0.2 * rng();
