@@ -77,6 +77,11 @@ enum Study {
         /// Run only these cases (repeatable).
         #[arg(long = "case")]
         cases: Vec<String>,
+        /// Set a scene value in every case's scene before the case's own values, e.g.
+        /// --set solver.gradient_correction=kernel (repeatable; a case's Re, spacing and
+        /// domain stay its own).
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
     },
 }
 
@@ -281,11 +286,19 @@ fn run_study(study: Study) -> Result<(), String> {
                 ))
             }
         }
-        Study::Stability { quick, out, cases } => {
-            let size = if quick {
-                stability::Size::Quick
-            } else {
-                stability::Size::Full
+        Study::Stability {
+            quick,
+            out,
+            cases,
+            set,
+        } => {
+            let suite = stability::Suite {
+                size: if quick {
+                    stability::Size::Quick
+                } else {
+                    stability::Size::Full
+                },
+                set,
             };
             let out = out.unwrap_or_else(|| {
                 PathBuf::from(if quick {
@@ -296,9 +309,9 @@ fn run_study(study: Study) -> Result<(), String> {
             });
             std::fs::create_dir_all(&out)
                 .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-            let results = stability::run(size, &cases, &log)?;
+            let results = stability::run(&suite, &cases, &log)?;
             stability::write_csv(&results, &out.join("stability.csv"))?;
-            let table = stability::write_markdown(&results, &out.join("stability.md"))?;
+            let table = stability::write_markdown(&suite, &results, &out.join("stability.md"))?;
             print!("{table}");
             log(&format!("wrote {}/stability.csv and .md", out.display()));
             let failed: Vec<_> = results

@@ -2,14 +2,14 @@
 //! test fails when its case's stated expectation does not hold. The documented figures come
 //! from the full size (`karman study stability`, docs/stability.md).
 
-use karman::study::stability::{cases, Size};
+use karman::study::stability::{cases, Size, Suite};
 
 fn check(name: &str) {
     let case = cases()
         .into_iter()
         .find(|c| c.name == name)
         .unwrap_or_else(|| panic!("no case {name}"));
-    let outcome = (case.run)(Size::Quick).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let outcome = (case.run)(&Suite::at(Size::Quick)).unwrap_or_else(|e| panic!("{name}: {e}"));
     println!("{name}: {} {:?}", outcome.note, outcome.figures);
     assert!(
         outcome.passed,

@@ -37,12 +37,31 @@ impl Outcome {
     }
 }
 
+/// How the suite runs: the cases' size, and scene values set in every case's scene before the
+/// case's own (`karman study stability --set`), e.g. to run the suite with another solver
+/// option. The values a case sets itself — its Re, spacing, domain — win.
+#[derive(Debug, Clone)]
+pub struct Suite {
+    pub size: Size,
+    pub set: Vec<String>,
+}
+
+impl Suite {
+    /// The suite at `size` on the built-in scene as it is.
+    pub fn at(size: Size) -> Self {
+        Suite {
+            size,
+            set: Vec::new(),
+        }
+    }
+}
+
 /// A case of the suite.
 pub struct Case {
     pub name: &'static str,
     pub group: &'static str,
     pub expectation: &'static str,
-    pub run: fn(Size) -> Result<Outcome, String>,
+    pub run: fn(&Suite) -> Result<Outcome, String>,
 }
 
 /// All cases, in the order of the issue: stiff, extreme, co-simulation, resolution, determinism.
@@ -102,7 +121,11 @@ impl CaseResult {
 }
 
 /// Run the cases whose names are in `only` (all when empty).
-pub fn run(size: Size, only: &[String], log: &dyn Fn(&str)) -> Result<Vec<CaseResult>, String> {
+pub fn run(suite: &Suite, only: &[String], log: &dyn Fn(&str)) -> Result<Vec<CaseResult>, String> {
+    // A bad override is one error before any case runs, not one per case.
+    Scene::load("seed-single")
+        .and_then(|s| s.with_overrides(&suite.set))
+        .map_err(|e| format!("--set: {e}"))?;
     let all = cases();
     for name in only {
         if !all.iter().any(|c| c.name == name) {
@@ -120,7 +143,7 @@ pub fn run(size: Size, only: &[String], log: &dyn Fn(&str)) -> Result<Vec<CaseRe
     {
         log(&format!("{}: running", case.name));
         let t0 = Instant::now();
-        let outcome = (case.run)(size);
+        let outcome = (case.run)(suite);
         let r = CaseResult {
             name: case.name.into(),
             group: case.group.into(),
@@ -234,35 +257,49 @@ pub fn write_csv(results: &[CaseResult], path: &std::path::Path) -> Result<(), S
     .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-/// Write the markdown table `markdown` made, whole (through a temporary file).
-pub fn write_markdown(results: &[CaseResult], path: &std::path::Path) -> Result<String, String> {
-    let table = markdown(results);
+/// Write the markdown table `markdown` made, whole (through a temporary file), after a line
+/// naming the suite's overrides if it has any.
+pub fn write_markdown(
+    suite: &Suite,
+    results: &[CaseResult],
+    path: &std::path::Path,
+) -> Result<String, String> {
+    let mut table = String::new();
+    if !suite.set.is_empty() {
+        let set: Vec<_> = suite.set.iter().map(|s| format!("`{s}`")).collect();
+        let _ = writeln!(table, "Set in every case's scene: {}.\n", set.join(", "));
+    }
+    table.push_str(&markdown(results));
     super::write_text(path, &table)?;
     Ok(table)
 }
 
 // ---- scenes ---------------------------------------------------------------------------------
 
-/// `seed-single` with overrides; `compact` shrinks it to a 9 × 5 D box with the probe at (3, 0).
-/// The cases drive `Simulation` directly, which writes no outputs: the output settings stay.
-fn scene(compact: bool, set: &[&str]) -> Result<Scene, String> {
-    let mut all: Vec<String> = Vec::new();
-    if compact {
-        all.extend(
-            [
-                "domain.x_min=-3.0",
-                "domain.x_max=6.0",
-                "domain.y_min=-2.5",
-                "domain.y_max=2.5",
-                "probes=[{x=3.0, y=0.0}]",
-            ]
-            .map(String::from),
-        );
+impl Suite {
+    /// `seed-single` with the suite's overrides, then the case's own `set`; `compact` shrinks
+    /// it first to a 9 × 5 D box with the probe at (3, 0). The cases drive `Simulation`
+    /// directly, which writes no outputs: the output settings stay.
+    fn scene(&self, compact: bool, set: &[&str]) -> Result<Scene, String> {
+        let mut all: Vec<String> = Vec::new();
+        if compact {
+            all.extend(
+                [
+                    "domain.x_min=-3.0",
+                    "domain.x_max=6.0",
+                    "domain.y_min=-2.5",
+                    "domain.y_max=2.5",
+                    "probes=[{x=3.0, y=0.0}]",
+                ]
+                .map(String::from),
+            );
+        }
+        all.extend(self.set.iter().cloned());
+        all.extend(set.iter().map(|s| s.to_string()));
+        Scene::load("seed-single")
+            .and_then(|s| s.with_overrides(&all))
+            .map_err(|e| e.to_string())
     }
-    all.extend(set.iter().map(|s| s.to_string()));
-    Scene::load("seed-single")
-        .and_then(|s| s.with_overrides(&all))
-        .map_err(|e| e.to_string())
 }
 
 fn sim(scene: &Scene) -> Result<Simulation, String> {
@@ -331,18 +368,18 @@ fn fig(name: &str, v: f64) -> (String, f64) {
 /// A steady low-Re case: `full` holds the full size's particle spacing and Δt cap (the quick
 /// size runs at D/d = 5 on the compact domain).
 fn low_re(
-    size: Size,
+    suite: &Suite,
     re: f64,
     published_cd: f64,
     max_factor: f64,
     full: [&str; 2],
 ) -> Result<Outcome, String> {
-    let (compact, t_end, [spacing, dt_max]) = match size {
+    let (compact, t_end, [spacing, dt_max]) = match suite.size {
         Size::Quick => (true, 1.0, ["particles.spacing=0.2", full[1]]),
         Size::Full => (false, if re < 5.0 { 10.0 } else { 30.0 }, full),
     };
     let re_set = format!("fluid.re={re:?}");
-    let sc = scene(compact, &[&re_set, spacing, dt_max])?;
+    let sc = suite.scene(compact, &[&re_set, spacing, dt_max])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -359,7 +396,7 @@ fn low_re(
     let viscous_below_cap = viscous < sc.time.dt_max;
     let dt_is_viscous = (dt - viscous).abs() <= 1e-9 * viscous;
     let steady = cl_smooth < 0.05;
-    let plausible = match size {
+    let plausible = match suite.size {
         Size::Quick => cd.is_finite() && cd > 0.0,
         Size::Full => cd > published_cd && cd < max_factor * published_cd,
     };
@@ -391,9 +428,9 @@ fn low_re(
 }
 
 /// D/d = 5: the viscous limit (0.0085) is below the scene's Δt cap of 0.01.
-fn re1(size: Size) -> Result<Outcome, String> {
+fn re1(suite: &Suite) -> Result<Outcome, String> {
     low_re(
-        size,
+        suite,
         1.0,
         10.5,
         3.0,
@@ -404,9 +441,9 @@ fn re1(size: Size) -> Result<Outcome, String> {
 /// D/d = 10 with the cap raised: the viscous limit (0.021) sets Δt. At D/d = 5 it would not
 /// (0.085 against the cap), and the particles' noise at 0.5–2 U/D, which a 0.5 D/U average
 /// only halves, read as a smoothed Cl amplitude of 0.096 (docs/stability.md).
-fn re10(size: Size) -> Result<Outcome, String> {
+fn re10(suite: &Suite) -> Result<Outcome, String> {
     low_re(
-        size,
+        suite,
         10.0,
         2.9,
         2.0,
@@ -480,12 +517,12 @@ pub fn wake_disorder(sim: &Simulation) -> Option<[f64; 4]> {
     Some([min / d, sd / mean, gap / d, close])
 }
 
-fn re1e5(size: Size) -> Result<Outcome, String> {
-    let (compact, spacing, t_end) = match size {
+fn re1e5(suite: &Suite) -> Result<Outcome, String> {
+    let (compact, spacing, t_end) = match suite.size {
         Size::Quick => (true, "particles.spacing=0.2", 2.0),
         Size::Full => (false, "particles.spacing=0.1", 30.0),
     };
-    let sc = scene(compact, &["fluid.re=100000.0", spacing])?;
+    let sc = suite.scene(compact, &["fluid.re=100000.0", spacing])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -513,12 +550,12 @@ fn re1e5(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn impulsive_start(size: Size) -> Result<Outcome, String> {
+fn impulsive_start(suite: &Suite) -> Result<Outcome, String> {
     // The quick run's second half starts at t = 0.3: before it, the drag of the compact
     // domain swings by ±20 about its mean every 0.1 (the start's pressure pulse), and the mean
     // over [0.15, 0.3] read 0.18 or −0.14 as the initial packing changed.
-    let t_end = if size == Size::Quick { 0.6 } else { 3.0 };
-    let sc = scene(true, &["inflow.ramp_time=0.0"])?;
+    let t_end = if suite.size == Size::Quick { 0.6 } else { 3.0 };
+    let sc = suite.scene(true, &["inflow.ramp_time=0.0"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -535,13 +572,13 @@ fn impulsive_start(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn inflow_jump(size: Size) -> Result<Outcome, String> {
-    let (t_jump, t_end) = if size == Size::Quick {
+fn inflow_jump(suite: &Suite) -> Result<Outcome, String> {
+    let (t_jump, t_end) = if suite.size == Size::Quick {
         (0.3, 0.6)
     } else {
         (3.0, 6.0)
     };
-    let sc = scene(true, &["inflow.ramp_time=0.2"])?;
+    let sc = suite.scene(true, &["inflow.ramp_time=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_jump, &mut rec)?;
@@ -573,9 +610,9 @@ fn inflow_jump(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn inflow_reversal(size: Size) -> Result<Outcome, String> {
-    let t1 = if size == Size::Quick { 0.1 } else { 1.0 };
-    let sc = scene(true, &[])?;
+fn inflow_reversal(suite: &Suite) -> Result<Outcome, String> {
+    let t1 = if suite.size == Size::Quick { 0.1 } else { 1.0 };
+    let sc = suite.scene(true, &[])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t1, &mut rec)?;
@@ -602,9 +639,9 @@ fn inflow_reversal(size: Size) -> Result<Outcome, String> {
 /// U − Γ/(4πa) = 0.4 while its jet, about 2.4 against the stream, runs back in through the
 /// outlet. The wake of a cylinder sheds such pairs at Re = 1000: the fine-only D/d = 20 run
 /// failed as one left its domain.
-fn dipole_through_outlet(size: Size) -> Result<Outcome, String> {
-    let reference = dipole_run(size, "reference")?;
-    let fixed_mean = dipole_run(size, "fixed-mean")?;
+fn dipole_through_outlet(suite: &Suite) -> Result<Outcome, String> {
+    let reference = dipole_run(suite, "reference")?;
+    let fixed_mean = dipole_run(suite, "fixed-mean")?;
     let mut figures = reference.figures;
     figures.extend(
         fixed_mean
@@ -623,16 +660,21 @@ fn dipole_through_outlet(size: Size) -> Result<Outcome, String> {
 }
 
 /// One run of [`dipole_through_outlet`] with the outlet pressure `outlet_pressure`.
-fn dipole_run(size: Size, outlet_pressure: &str) -> Result<Outcome, String> {
-    let (spacing, t_end) = match size {
+fn dipole_run(suite: &Suite, outlet_pressure: &str) -> Result<Outcome, String> {
+    let (spacing, t_end) = match suite.size {
         Size::Quick => (0.1, 6.0),
         Size::Full => (0.05, 8.0),
     };
-    let sc = Scene::from_toml(&format!(
+    // The channel, then the suite's overrides, then the values that make this case.
+    let case = [
+        "fluid.re=1000.0".to_string(),
+        format!("particles.spacing={spacing}"),
+        format!("time.t_end={t_end}"),
+        format!("solver.outlet_pressure=\"{outlet_pressure}\""),
+    ];
+    let sc = Scene::from_toml(
         r#"
 name = "dipole-through-outlet"
-[fluid]
-re = 1000.0
 [domain]
 x_min = 0.0
 x_max = 8.0
@@ -640,20 +682,22 @@ y_min = -2.0
 y_max = 2.0
 x_boundary = "inflow-outflow"
 y_boundary = "periodic"
-[particles]
-spacing = {spacing}
 [inflow]
 u = 1.0
 ramp_time = 0.0
 [initial]
 velocity = "inflow"
+[fluid]
+re = 1000.0
+[particles]
+spacing = 0.05
 [time]
 dt_max = 0.01
-t_end = {t_end}
-[solver]
-outlet_pressure = "{outlet_pressure}"
-"#
-    ))
+t_end = 8.0
+"#,
+    )
+    .and_then(|s| s.with_overrides(&suite.set))
+    .and_then(|s| s.with_overrides(&case))
     .map_err(|e| e.to_string())?;
     let mut s = sim(&sc)?;
     // Γ/(4πa) = 0.6 with a = 0.5: the counter-clockwise vortex below the axis, the clockwise
@@ -705,14 +749,14 @@ outlet_pressure = "{outlet_pressure}"
     })
 }
 
-fn frame_acceleration(size: Size) -> Result<Outcome, String> {
+fn frame_acceleration(suite: &Suite) -> Result<Outcome, String> {
     let a = 100.0;
-    let (t1, t2) = if size == Size::Quick {
+    let (t1, t2) = if suite.size == Size::Quick {
         (0.5, 0.8)
     } else {
         (4.0, 6.0)
     };
-    let sc = scene(
+    let sc = suite.scene(
         true,
         &[
             "fluid.re=20.0",
@@ -756,15 +800,15 @@ fn frame_acceleration(size: Size) -> Result<Outcome, String> {
 
 // ---- co-simulation --------------------------------------------------------------------------
 
-fn cosim_scene(dt_max: f64) -> Result<Scene, String> {
+fn cosim_scene(suite: &Suite, dt_max: f64) -> Result<Scene, String> {
     let dt = format!("time.dt_max={dt_max:?}");
-    scene(true, &["particles.spacing=0.2", &dt])
+    suite.scene(true, &["particles.spacing=0.2", &dt])
 }
 
-fn long_step(size: Size) -> Result<Outcome, String> {
-    let h = if size == Size::Quick { 0.5 } else { 5.0 };
+fn long_step(suite: &Suite) -> Result<Outcome, String> {
+    let h = if suite.size == Size::Quick { 0.5 } else { 5.0 };
     let dt_max = 0.005;
-    let mut s = sim(&cosim_scene(dt_max)?)?;
+    let mut s = sim(&cosim_scene(suite, dt_max)?)?;
     let t0 = s.time();
     let reports = s.advance(h).map_err(|e| e.to_string())?;
     let largest = reports.iter().map(|r| r.dt).fold(0.0, f64::max);
@@ -786,8 +830,8 @@ fn long_step(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn tiny_step(_size: Size) -> Result<Outcome, String> {
-    let mut s = sim(&cosim_scene(0.01)?)?;
+fn tiny_step(suite: &Suite) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(suite, 0.01)?)?;
     s.advance(0.2).map_err(|e| e.to_string())?;
     let before = s.force();
     let t0 = s.time();
@@ -812,9 +856,9 @@ fn tiny_step(_size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn step_size_independence(size: Size) -> Result<Outcome, String> {
-    let t0 = if size == Size::Quick { 0.3 } else { 2.0 };
-    let mut s = sim(&cosim_scene(0.01)?)?;
+fn step_size_independence(suite: &Suite) -> Result<Outcome, String> {
+    let t0 = if suite.size == Size::Quick { 0.3 } else { 2.0 };
+    let mut s = sim(&cosim_scene(suite, 0.01)?)?;
     s.advance(t0).map_err(|e| e.to_string())?;
     let start = s.save_state();
     let mut cds = Vec::new();
@@ -842,8 +886,8 @@ fn step_size_independence(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn zero_negative_step(_size: Size) -> Result<Outcome, String> {
-    let mut s = sim(&cosim_scene(0.01)?)?;
+fn zero_negative_step(suite: &Suite) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(suite, 0.01)?)?;
     s.advance(0.05).map_err(|e| e.to_string())?;
     let before = s.save_state();
     let zero = s.advance(0.0);
@@ -862,8 +906,8 @@ fn zero_negative_step(_size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn non_finite_inputs(_size: Size) -> Result<Outcome, String> {
-    let mut s = sim(&cosim_scene(0.01)?)?;
+fn non_finite_inputs(suite: &Suite) -> Result<Outcome, String> {
+    let mut s = sim(&cosim_scene(suite, 0.01)?)?;
     s.advance(0.05).map_err(|e| e.to_string())?;
     let before = s.save_state();
     let (nan, inf) = (f64::NAN, f64::INFINITY);
@@ -900,9 +944,9 @@ fn non_finite_inputs(_size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn unstable_rollback(_size: Size) -> Result<Outcome, String> {
+fn unstable_rollback(suite: &Suite) -> Result<Outcome, String> {
     // An impulsive start with a bound far below the first step's density error.
-    let sc = scene(
+    let sc = suite.scene(
         true,
         &[
             "particles.spacing=0.2",
@@ -932,13 +976,13 @@ fn unstable_rollback(_size: Size) -> Result<Outcome, String> {
 
 // ---- resolution -----------------------------------------------------------------------------
 
-fn coarse(size: Size) -> Result<Outcome, String> {
-    let (compact, t_end) = if size == Size::Quick {
+fn coarse(suite: &Suite) -> Result<Outcome, String> {
+    let (compact, t_end) = if suite.size == Size::Quick {
         (true, 1.0)
     } else {
         (false, 30.0)
     };
-    let sc = scene(compact, &["fluid.re=100.0", "particles.spacing=0.2"])?;
+    let sc = suite.scene(compact, &["fluid.re=100.0", "particles.spacing=0.2"])?;
     let mut s = sim(&sc)?;
     let mut rec = Record::default();
     run_to(&mut s, t_end, &mut rec)?;
@@ -947,7 +991,7 @@ fn coarse(size: Size) -> Result<Outcome, String> {
         // The quick run ends inside the start-up ramp, whose acceleration adds to the drag.
         passed: rec.max_density_error < sc.solver.density_error_limit
             && cd.is_finite()
-            && (size == Size::Quick || (cd > 0.5 && cd < 3.0)),
+            && (suite.size == Size::Quick || (cd > 0.5 && cd < 3.0)),
         figures: vec![
             fig("particles", s.fluid_count() as f64),
             fig("cd_mean_second_half", cd),
@@ -958,15 +1002,15 @@ fn coarse(size: Size) -> Result<Outcome, String> {
     })
 }
 
-fn finest(size: Size) -> Result<Outcome, String> {
+fn finest(suite: &Suite) -> Result<Outcome, String> {
     // Quick: D/d = 14 for three steps; full: D/d = 20 for 30 steps on the seed's domain.
-    let (spacing, steps) = if size == Size::Quick {
+    let (spacing, steps) = if suite.size == Size::Quick {
         ("particles.spacing=0.07", 3)
     } else {
         ("particles.spacing=0.05", 30)
     };
-    let sc = scene(
-        size == Size::Quick,
+    let sc = suite.scene(
+        suite.size == Size::Quick,
         &[
             spacing,
             "inflow.ramp_time=0.0",
@@ -1018,9 +1062,9 @@ fn peak_memory_mib() -> Option<f64> {
 
 // ---- determinism ----------------------------------------------------------------------------
 
-fn threads(size: Size) -> Result<Outcome, String> {
-    let steps = if size == Size::Quick { 10 } else { 50 };
-    let sc = scene(true, &[])?;
+fn threads(suite: &Suite) -> Result<Outcome, String> {
+    let steps = if suite.size == Size::Quick { 10 } else { 50 };
+    let sc = suite.scene(true, &[])?;
     let forces = |threads: usize| -> Result<Vec<[f64; 2]>, String> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -1057,17 +1101,41 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_suites_values_reach_every_case_and_the_cases_own_win() {
+        let suite = Suite {
+            size: Size::Quick,
+            set: vec![
+                "solver.gradient_correction=kernel".into(),
+                "particles.spacing=0.3".into(),
+            ],
+        };
+        let sc = suite.scene(true, &["particles.spacing=0.2"]).unwrap();
+        assert_eq!(
+            sc.solver.gradient_correction,
+            crate::scene::GradientCorrection::Kernel
+        );
+        assert_eq!(sc.particles.spacing, 0.2);
+        let bad = Suite {
+            size: Size::Quick,
+            set: vec!["fluid.re=-1.0".into()],
+        };
+        let err = run(&bad, &[], &|_| {}).unwrap_err();
+        assert!(err.contains("fluid.re"), "{err}");
+    }
+
+    #[test]
     fn a_square_lattice_has_no_disorder() {
         // The layout's own lattice: packing would move the particles round the cylinder.
-        let sc = scene(
-            true,
-            &[
-                "particles.spacing=0.2",
-                "initial.velocity=\"inflow\"",
-                "initial.packing_iterations=0",
-            ],
-        )
-        .unwrap();
+        let sc = Suite::at(Size::Quick)
+            .scene(
+                true,
+                &[
+                    "particles.spacing=0.2",
+                    "initial.velocity=\"inflow\"",
+                    "initial.packing_iterations=0",
+                ],
+            )
+            .unwrap();
         let s = sim(&sc).unwrap();
         let [min_nn, cv, gap, close] = wake_disorder(&s).unwrap();
         assert!((min_nn - 1.0).abs() < 1e-6, "{min_nn}");
