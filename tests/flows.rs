@@ -23,26 +23,33 @@ fn kinetic_energy(sim: &Simulation) -> f64 {
 }
 
 /// Taylor–Green vortex (Re = 100, 50 × 50 particles): kinetic energy within 5 % of e^{2bt},
-/// b = −8π²/Re, at every step up to t = 0.15 (E falls to 79 % of E0). Measured: 0.4 % at
-/// t = 0.1, 2.8 % at t = 0.15; later the lattice squeezed into the stagnation lines raises the
-/// density error past the instability bound near t = 0.17 (docs/validation.md).
+/// b = −8π²/Re, at every step up to t = 0.15 (E falls to 79 % of E0), with the default
+/// gradient correction (the divergence's) and with the lattice's scalar alone. Measured
+/// (2026-12-23, worst error up to t = 0.15): 3.3 % and 1.7 %; up to t = 0.3, 4.2 % and 6.3 %, as
+/// the lattice squeezed into the stagnation lines degenerates (docs/validation.md). With the
+/// correction on the pressure gradient too (`"kernel"`) it was 7.3 %.
 #[test]
 fn taylor_green_energy_decay() {
-    let scene = Scene::load("taylor-green").unwrap();
-    let mut sim = Simulation::new(&scene).unwrap();
-    let e0 = kinetic_energy(&sim);
-    let b = -8.0 * std::f64::consts::PI.powi(2) / scene.fluid.re;
-    let mut worst = 0.0f64;
-    while sim.time() < 0.15 {
-        sim.step().unwrap();
-        let ratio = kinetic_energy(&sim) / e0;
-        worst = worst.max((ratio / (2.0 * b * sim.time()).exp() - 1.0).abs());
+    for correction in ["divergence", "lattice"] {
+        let scene = Scene::load("taylor-green")
+            .unwrap()
+            .with_overrides(&[format!("solver.gradient_correction=\"{correction}\"")])
+            .unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        let e0 = kinetic_energy(&sim);
+        let b = -8.0 * std::f64::consts::PI.powi(2) / scene.fluid.re;
+        let mut worst = 0.0f64;
+        while sim.time() < 0.15 {
+            sim.step().unwrap();
+            let ratio = kinetic_energy(&sim) / e0;
+            worst = worst.max((ratio / (2.0 * b * sim.time()).exp() - 1.0).abs());
+        }
+        eprintln!(
+            "Taylor–Green ({correction}) to t = {:.3}: worst relative error of E/E0 {worst:.4}",
+            sim.time()
+        );
+        assert!(worst < 0.05, "{correction}: kinetic energy off by {worst}");
     }
-    eprintln!(
-        "Taylor–Green to t = {:.3}: worst relative error of E/E0 {worst:.4}",
-        sim.time()
-    );
-    assert!(worst < 0.05, "kinetic energy off by {worst}");
 }
 
 /// Time, positions and velocities by their bits: equal also where a value is NaN

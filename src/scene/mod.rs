@@ -367,12 +367,15 @@ pub struct Solver {
     #[serde(default)]
     pub outlet_pressure: OutletPressure,
     /// How the pressure gradient and the velocity divergence of the density relaxation are
-    /// corrected for the kernel's truncation. `lattice` (the default): one scalar for every
-    /// particle, the perfect square lattice's, on the pressure gradient only. `kernel`: each
-    /// fluid particle's own correction matrix L_i = (−Σ_j V_j r_ij ⊗ ∇_i W_ij)⁻¹ (Bonet & Lok
-    /// 1999) on both, which makes them exact for linear fields however disordered the
-    /// particles are: a third less lift noise in the cylinder wakes, 2–9 % more mean drag, and
-    /// a Taylor–Green box that gains energy sooner once its lattice degenerates
+    /// corrected for the kernel's truncation. `divergence` (the default): each fluid
+    /// particle's own correction matrix L_i = (−Σ_j V_j r_ij ⊗ ∇_i W_ij)⁻¹ (Bonet & Lok 1999)
+    /// on the divergence in the predicted density, which makes it exact for linear fields
+    /// however disordered the particles are, and the perfect lattice's scalar on the pressure
+    /// gradient, whose difference form conserves momentum. `lattice`: the scalar on the
+    /// gradient only (the solver before 2026-12-23, bitwise). `kernel`: L_i on both. Against
+    /// `lattice`, `divergence` takes about a third off the lift's noise in the cylinder wakes
+    /// for 1–4 % more mean drag, and keeps a Taylor–Green box's energy within 5 % longer;
+    /// `kernel` takes off as much but gains energy in that box once its lattice degenerates
     /// (docs/validation.md, "The kernel gradient correction").
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
@@ -382,8 +385,11 @@ pub struct Solver {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum GradientCorrection {
-    /// The square lattice's scalar, for the pressure gradient only.
+    /// Each fluid particle's correction matrix for the divergence; the pressure gradient
+    /// keeps the lattice's scalar (the difference form, which conserves momentum).
     #[default]
+    Divergence,
+    /// The square lattice's scalar, for the pressure gradient only.
     Lattice,
     /// Each fluid particle's correction matrix, for the pressure gradient and the divergence.
     Kernel,
@@ -1177,23 +1183,26 @@ mod tests {
     }
 
     #[test]
-    fn gradient_correction_is_the_lattice_scalar_unless_set() {
+    fn gradient_correction_is_the_divergence_unless_set() {
         let scene = Scene::load("seed").unwrap();
         assert_eq!(
             scene.solver.gradient_correction,
-            GradientCorrection::Lattice
+            GradientCorrection::Divergence
         );
-        assert!(!scene.to_toml().contains("gradient_correction = \"kernel\""));
         let set =
             |value: &str| scene.with_overrides(&[format!("solver.gradient_correction={value}")]);
-        let kernel = set("\"kernel\"").unwrap();
-        assert_eq!(
-            kernel.solver.gradient_correction,
-            GradientCorrection::Kernel
-        );
-        assert!(kernel
-            .to_toml()
-            .contains("gradient_correction = \"kernel\""));
+        for (value, expected) in [
+            ("\"lattice\"", GradientCorrection::Lattice),
+            ("\"kernel\"", GradientCorrection::Kernel),
+            ("\"divergence\"", GradientCorrection::Divergence),
+        ] {
+            let changed = set(value).unwrap();
+            assert_eq!(changed.solver.gradient_correction, expected);
+            // The printed scene reads back as the same choice.
+            assert!(changed
+                .to_toml()
+                .contains(&format!("gradient_correction = {value}")));
+        }
         let e = set("\"none\"").unwrap_err();
         assert_eq!(e.key, "solver.gradient_correction", "{e}");
     }

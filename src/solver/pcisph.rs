@@ -27,13 +27,14 @@
 //! * The pressure force is the difference form −Σ_j m_j/(ρ_i ρ_j) (p_j − p_i) ∇_i W_ij: a
 //!   uniform pressure exerts no force, so the negative pressure of the wake cannot pull
 //!   particles together (tensile instability).
-//! * The pressure gradient carries the perfect lattice's scalar correction (by default), or,
-//!   with `solver.gradient_correction = "kernel"`, the gradient and the divergence of the
-//!   predicted density carry each fluid particle's kernel gradient correction
+//! * Gradient correction (`solver.gradient_correction`): by default the divergence in the
+//!   predicted density carries each fluid particle's kernel gradient correction L_i
 //!   (`bonet1999_gradient_correction.rs`): on disordered particles the uncorrected divergence
 //!   reads a divergence-free shear as a compression, and the pressure that removes it is noise
-//!   that the force on the cylinder carries. The lattice path is bitwise the solver before
-//!   2026-12-19.
+//!   that the force on the cylinder carries. The pressure gradient keeps the perfect lattice's
+//!   scalar on the difference form, which conserves momentum; `"kernel"` corrects it by L_i
+//!   too (as much less noise, but a Taylor–Green box gains energy), and `"lattice"` corrects
+//!   neither (bitwise the solver before 2026-12-23).
 
 use crate::geometry::ROWS_PER_CHUNK;
 use crate::kernel::WendlandC2;
@@ -119,8 +120,10 @@ struct StepConstants {
     bulk: f64,
     /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
     correction: f64,
-    /// Each fluid particle's own correction of the pressure gradient and the divergence
-    /// (`ws.gradient_correction`) instead of the lattice's scalar for the gradient alone.
+    /// Each fluid particle's own correction (`ws.gradient_correction`) of the pressure gradient,
+    /// instead of the lattice's scalar.
+    kernel_gradient: bool,
+    /// ... and of the divergence in the predicted density.
     kernel_correction: bool,
     /// ρ_rest / ρ0: the summation density reads the resting lattice ρ_rest = 1.0105 ρ0 (the
     /// lattice's kernel sum), while the fluid's inertia is its mass per area, ρ0.
@@ -183,7 +186,11 @@ impl Simulation {
         let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
         let correction = self.params.pressure_lattice_correction;
-        let kernel_correction = self.scene.solver.gradient_correction == GradientCorrection::Kernel;
+        let (kernel_gradient, kernel_correction) = match self.scene.solver.gradient_correction {
+            GradientCorrection::Lattice => (false, false),
+            GradientCorrection::Kernel => (true, true),
+            GradientCorrection::Divergence => (false, true),
+        };
         if kernel_correction {
             // The lattice's scalar without its density factor, which the acceleration applies
             // apart (`pressure_acceleration`): on a perfect lattice it is L_i.
@@ -202,6 +209,7 @@ impl Simulation {
             body,
             bulk: self.bulk_acceleration,
             correction,
+            kernel_gradient,
             kernel_correction,
             rest_over_rho0: rho_rest / self.params.rho0,
             outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
@@ -980,7 +988,7 @@ fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
             return;
         }
         let (rho_i, p_i) = (rho_start[i], p[i]);
-        if c.kernel_correction {
+        if c.kernel_gradient {
             let [gx, gy] = kgc::gradient(pairs.of(i), start_volume, gradient_correction[i], p_i, p);
             let scale = -c.rest_over_rho0 / rho_i;
             *a = [scale * gx, scale * gy];
