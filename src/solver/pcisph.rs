@@ -121,10 +121,11 @@ struct StepConstants {
     /// The pressure acceleration's lattice correction ([`pressure_lattice_correction`]).
     correction: f64,
     /// Each fluid particle's own correction (`ws.gradient_correction`) of the pressure gradient,
-    /// instead of the lattice's scalar.
+    /// instead of the lattice's scalar (`"kernel"`).
     kernel_gradient: bool,
-    /// ... and of the divergence in the predicted density.
-    kernel_correction: bool,
+    /// The same correction of the divergence in the predicted density (`"divergence"`, the
+    /// default, and `"kernel"`).
+    kernel_divergence: bool,
     /// ρ_rest / ρ0: the summation density reads the resting lattice ρ_rest = 1.0105 ρ0 (the
     /// lattice's kernel sum), while the fluid's inertia is its mass per area, ρ0.
     rest_over_rho0: f64,
@@ -186,18 +187,20 @@ impl Simulation {
         let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
         let correction = self.params.pressure_lattice_correction;
-        let (kernel_gradient, kernel_correction) = match self.scene.solver.gradient_correction {
+        let (kernel_gradient, kernel_divergence) = match self.scene.solver.gradient_correction {
             GradientCorrection::Lattice => (false, false),
             GradientCorrection::Kernel => (true, true),
             GradientCorrection::Divergence => (false, true),
         };
-        if kernel_correction {
+        // The gradient is corrected only where the divergence is too (`"kernel"`): the
+        // divergence's flag decides whether the matrices are made.
+        if kernel_divergence {
             // The lattice's scalar without its density factor, which the acceleration applies
             // apart (`pressure_acceleration`): on a perfect lattice it is L_i.
             set_gradient_corrections(ws, ps, correction * self.params.rho0 / rho_rest);
         }
         if share < 1.0 {
-            keep_compression(ws, ps, dt * (1.0 - share), kernel_correction);
+            keep_compression(ws, ps, dt * (1.0 - share), kernel_divergence);
         }
         let (iterations, tolerance) = match self.scene.solver.tolerance {
             Some(tol) => (self.scene.solver.max_iterations, Some(tol)),
@@ -210,7 +213,7 @@ impl Simulation {
             bulk: self.bulk_acceleration,
             correction,
             kernel_gradient,
-            kernel_correction,
+            kernel_divergence,
             rest_over_rho0: rho_rest / self.params.rho0,
             outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
         };
@@ -316,7 +319,7 @@ fn gmres(
         ws.ap.clear();
         ws.ap.resize(n, [0.0; 2]);
         predict_velocities(ws, ps, dt);
-        predict_density(ws, ps, dt, rho_rest, constants.kernel_correction);
+        predict_density(ws, ps, dt, rho_rest, constants.kernel_divergence);
     } else {
         evaluate(ws, ps, constants);
     }
@@ -779,12 +782,12 @@ fn compression_rate(
     ws: &Workspace,
     ps: &Particles,
     i: usize,
-    kernel_correction: bool,
+    kernel_divergence: bool,
     ui: [f64; 2],
     u: impl Fn(usize) -> [f64; 2],
 ) -> f64 {
     let pairs = ws.pairs.of(i);
-    if kernel_correction {
+    if kernel_divergence {
         return ws.rho_start[i]
             * kgc::compression(pairs, &ws.start_volume, ws.gradient_correction[i], ui, u);
     }
@@ -799,7 +802,7 @@ fn compression_rate(
 
 /// Let a short step keep part of the starting velocity's compression rate: the target moves by
 /// `span` dρ_i/dt at vⁿ ([`compression_rate`]; fluid particles).
-fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64, kernel_correction: bool) {
+fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64, kernel_divergence: bool) {
     let mut target_change = std::mem::take(&mut ws.target_change);
     let ws_ref = &*ws;
     // The velocities of `predict_velocities` without this step's accelerations.
@@ -809,7 +812,7 @@ fn keep_compression(ws: &mut Workspace, ps: &Particles, span: f64, kernel_correc
     };
     target_change.par_iter_mut().enumerate().for_each(|(i, t)| {
         if ps.kind[i] == Kind::Fluid {
-            *t += span * compression_rate(ws_ref, ps, i, kernel_correction, v(i), v);
+            *t += span * compression_rate(ws_ref, ps, i, kernel_divergence, v(i), v);
         }
     });
     ws.target_change = target_change;
@@ -822,7 +825,7 @@ fn predict_density(
     ps: &Particles,
     dt: f64,
     rho_rest: f64,
-    kernel_correction: bool,
+    kernel_divergence: bool,
 ) {
     let n = ps.len();
     let mut rho_star = std::mem::take(&mut ws.rho_star);
@@ -840,7 +843,7 @@ fn predict_density(
                 *res = 0.0;
                 return;
             }
-            let rate = compression_rate(ws_ref, ps, i, kernel_correction, v(i), v);
+            let rate = compression_rate(ws_ref, ps, i, kernel_divergence, v(i), v);
             *rho = ws_ref.rho_start[i] + dt * rate;
             // As a difference of changes, not of densities: in a step of 1e-9 the changes are
             // ~1e-18 of ρ, below its rounding.
@@ -873,7 +876,7 @@ fn evaluate(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
     extrapolate_boundary_pressure(ws, ps, c);
     pressure_acceleration(ws, ps, c);
     predict_velocities(ws, ps, c.dt);
-    predict_density(ws, ps, c.dt, c.rho_rest, c.kernel_correction);
+    predict_density(ws, ps, c.dt, c.rho_rest, c.kernel_divergence);
 }
 
 /// Without an outlet nothing fixes the level of the pressure: a closed or periodic box cannot
