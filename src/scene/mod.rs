@@ -1189,6 +1189,9 @@ mod tests {
             scene.solver.gradient_correction,
             GradientCorrection::Divergence
         );
+        assert!(scene
+            .to_toml()
+            .contains("gradient_correction = \"divergence\""));
         let set =
             |value: &str| scene.with_overrides(&[format!("solver.gradient_correction={value}")]);
         for (value, expected) in [

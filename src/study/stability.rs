@@ -123,9 +123,7 @@ impl CaseResult {
 /// Run the cases whose names are in `only` (all when empty).
 pub fn run(suite: &Suite, only: &[String], log: &dyn Fn(&str)) -> Result<Vec<CaseResult>, String> {
     // A bad override is one error before any case runs, not one per case.
-    Scene::load("seed-single")
-        .and_then(|s| s.with_overrides(&suite.set))
-        .map_err(|e| format!("--set: {e}"))?;
+    suite.scene(false, &[]).map_err(|e| format!("--set: {e}"))?;
     let all = cases();
     for name in only {
         if !all.iter().any(|c| c.name == name) {
@@ -665,7 +663,8 @@ fn dipole_run(suite: &Suite, outlet_pressure: &str) -> Result<Outcome, String> {
         Size::Quick => (0.1, 6.0),
         Size::Full => (0.05, 8.0),
     };
-    // The channel, then the suite's overrides, then the values that make this case.
+    // The channel, then the suite's overrides, then the values that make this case (the
+    // channel's own re, spacing and t_end only fill the keys a scene needs).
     let case = [
         "fluid.re=1000.0".to_string(),
         format!("particles.spacing={spacing}"),
