@@ -136,13 +136,11 @@ pub(crate) struct Workspace {
     /// Summation density at the step's start.
     pub rho_start: Vec<f64>,
     /// The volumes m/ρ of the step's start, and each fluid particle's kernel gradient
-    /// correction (`solver.gradient_correction = "kernel"`).
+    /// correction (`solver.gradient_correction = "kernel"` or `"divergence"`).
     pub start_volume: Vec<f64>,
     pub gradient_correction: Vec<bonet1999_gradient_correction::Correction>,
     /// The step's pressure operator.
     pub operator: pcisph::SparseOperator,
-    /// Pressure operator applied to the current pressure.
-    pub laplacian: Vec<f64>,
     /// Coarse level of the pressure preconditioner.
     pub coarse: coarse::CoarseLevel,
     /// The corrector's Krylov vectors, kept between steps.
@@ -173,6 +171,8 @@ pub(crate) struct Workspace {
     pub av_wall: Vec<[f64; 2]>,
     /// Velocity each particle presents to its neighbours (walls: Adami's no-slip velocity).
     pub interaction_velocity: Vec<[f64; 2]>,
+    /// Each particle as the viscous sum reads it (`morris1997_viscosity`).
+    pub viscous_neighbour: Vec<morris1997_viscosity::Neighbour>,
     /// Shift (dx, dy) and velocity correction (du, dv) of each particle.
     pub shift: Vec<[f64; 4]>,
     pub vorticity: Vec<f64>,

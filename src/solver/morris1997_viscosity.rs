@@ -27,6 +27,7 @@ pub(super) fn non_pressure_acceleration(
     let Workspace {
         pairs,
         interaction_velocity: uv,
+        viscous_neighbour: nb,
         anp,
         av_wall,
         ..
@@ -34,13 +35,25 @@ pub(super) fn non_pressure_acceleration(
     let n = ps.len();
     anp.resize(n, [0.0; 2]);
     av_wall.resize(n, [0.0; 2]);
-    let rho = |j: usize| {
-        if ps.kind[j] == Kind::Fluid {
+    // What a pair reads of its neighbour j, in one record instead of five arrays (kind, ρ,
+    // h, m, velocity), with m/ρ taken once per particle instead of once per pair:
+    // m_j (μ_i + μ_j) / (ρ_i ρ_j) = ν (m_j/ρ_i + V_j).
+    nb.resize(n, Neighbour::default());
+    nb.par_iter_mut().enumerate().for_each(|(j, r)| {
+        let rho_j = if ps.kind[j] == Kind::Fluid {
             ps.rho[j]
         } else {
             rho0
-        }
-    };
+        };
+        *r = Neighbour {
+            u: uv[j],
+            mass: ps.mass[j],
+            volume: ps.mass[j] / rho_j,
+            h: ps.h[j],
+            wall: if ps.kind[j] == Kind::Wall { 1.0 } else { 0.0 },
+        };
+    });
+    let nb: &[Neighbour] = nb;
     anp.par_iter_mut()
         .zip(av_wall.par_iter_mut())
         .enumerate()
@@ -50,29 +63,38 @@ pub(super) fn non_pressure_acceleration(
                 *aw = [0.0; 2];
                 return;
             }
-            let hi = ps.h[i];
-            let rho_i = rho(i);
+            let Neighbour {
+                u: [ui, vi], h: hi, ..
+            } = nb[i];
+            let inv_rho_i = 1.0 / ps.rho[i];
             let (mut ax, mut ay, mut wx, mut wy) = (0.0, 0.0, 0.0, 0.0);
             for q in pairs.of(i) {
-                let j = q.j as usize;
+                let b = &nb[q.j as usize];
                 let r2 = q.dx() * q.dx() + q.dy() * q.dy();
-                let hij = 0.5 * (hi + ps.h[j]);
-                let g = q.g();
-                let rho_j = rho(j);
-                // (μ_i + μ_j) = ν (ρ_i + ρ_j); r·∇W = g r².
-                let c = ps.mass[j] * nu * (rho_i + rho_j) * g * r2
-                    / (rho_i * rho_j * (r2 + 0.01 * hij * hij));
-                let (du, dv) = (uv[i][0] - uv[j][0], uv[i][1] - uv[j][1]);
-                ax += c * du;
-                ay += c * dv;
-                if ps.kind[j] == Kind::Wall {
-                    wx += c * du;
-                    wy += c * dv;
-                }
+                let hij = 0.5 * (hi + b.h);
+                // r·∇W = g r².
+                let c = nu * (b.mass * inv_rho_i + b.volume) * q.g() * r2 / (r2 + 0.01 * hij * hij);
+                let (du, dv) = (c * (ui - b.u[0]), c * (vi - b.u[1]));
+                ax += du;
+                ay += dv;
+                wx += b.wall * du;
+                wy += b.wall * dv;
             }
             *a = [ax + body[0], ay + body[1]];
             *aw = [wx, wy];
         });
+}
+
+/// A neighbour as the viscous sum reads it: its interaction velocity, mass, volume m/ρ (walls
+/// at ρ0), smoothing length, and 1 for a wall particle (whose share is also the body's
+/// viscous force), 0 otherwise.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Neighbour {
+    u: [f64; 2],
+    mass: f64,
+    volume: f64,
+    h: f64,
+    wall: f64,
 }
 
 /// 2 / L, with L the Morris sum for u = y² at the centre of a unit square lattice (volumes

@@ -186,6 +186,7 @@ impl Simulation {
         let share = (dt / stable_dt).min(1.0);
         let gamma = self.scene.solver.density_relaxation * share * share;
         set_density_targets(ws, ps, rho_rest, gamma, closed);
+        set_start_volumes(ws, ps);
         let correction = self.params.pressure_lattice_correction;
         let (kernel_gradient, kernel_divergence) = match self.scene.solver.gradient_correction {
             GradientCorrection::Lattice => (false, false),
@@ -339,8 +340,7 @@ fn gmres(
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
     set_laplacian_coefficients(ws, ps, dt, constants.correction);
-    pressure_laplacian(ws, ps, constants);
-    copy_into(f_zero, &ws.laplacian);
+    pressure_laplacian(ws, ps, constants, f_zero, |_, f| f);
     let f_zero: &[f64] = f_zero;
     laplacian_diagonal(ws, ps, diagonal);
     let diagonal: &[f64] = diagonal;
@@ -354,18 +354,15 @@ fn gmres(
     let apply = |ws: &mut Workspace, y: &[f64], out: &mut Vec<f64>| {
         ws.p.resize(n, 0.0);
         ws.p.par_iter_mut().zip(y).for_each(|(p, &y)| *p = y);
-        pressure_laplacian(ws, ps, constants);
-        let f = &ws.laplacian;
         // In a closed box the constant pressure is in the operator's null space: a slight
         // shift of the diagonal makes the system regular without changing its other modes.
         let shift = if closed { 1e-6 } else { 0.0 };
-        out.resize(n, 0.0);
-        out.par_iter_mut().enumerate().for_each(|(i, o)| {
-            *o = if fluid[i] {
-                f[i] - f_zero[i] + shift * diagonal[i] * y[i]
+        pressure_laplacian(ws, ps, constants, out, |i, f| {
+            if fluid[i] {
+                f - f_zero[i] + shift * diagonal[i] * y[i]
             } else {
                 0.0
-            };
+            }
         });
     };
     // Two-level preconditioner, additive: the coarse correction plus a Jacobi sweep on the same
@@ -543,24 +540,26 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
         let r2 = q.dx() * q.dx() + q.dy() * q.dy();
         let hij = 0.5 * (ps.h[i] + ps.h[j]);
         let rs = rho_start[i] + rho_start[j];
-        correction * dt * dt * rho_start[i] * ps.mass[j] * 8.0 / (rs * rs) * q.g() * r2
-            / (r2 + 0.01 * hij * hij)
+        // One division per pair.
+        correction * dt * dt * rho_start[i] * ps.mass[j] * 8.0 * q.g() * r2
+            / (rs * rs * (r2 + 0.01 * hij * hij))
     };
     operator.build(ps.len(), pairs, fluid_row, coefficient);
 }
 
-/// F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the boundary pressures from
-/// `ws.p`, into `ws.laplacian`.
-fn pressure_laplacian(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
+/// out_i = finish(i, F_i), F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the
+/// boundary pressures from `ws.p`: what the solve does with the product is done in the same
+/// pass over the particles.
+fn pressure_laplacian(
+    ws: &mut Workspace,
+    ps: &Particles,
+    c: StepConstants,
+    out: &mut Vec<f64>,
+    finish: impl Fn(usize, f64) -> f64 + Sync,
+) {
     extrapolate_boundary_pressure(ws, ps, c);
-    let Workspace {
-        operator,
-        p,
-        laplacian: out,
-        ..
-    } = ws;
     out.resize(ps.len(), 0.0);
-    operator.apply(p, out);
+    ws.operator.apply(&ws.p, out, finish);
 }
 
 /// The pressure operator as a sparse matrix in compressed rows (u32 column, f32 coefficient):
@@ -625,15 +624,15 @@ impl SparseOperator {
         (&self.cols[c][s..e], &self.vals[c][s..e])
     }
 
-    /// out_i = Σ_j k_ij (p_i − p_j) = p_i Σ_j k_ij − Σ_j k_ij p_j.
-    fn apply(&self, p: &[f64], out: &mut [f64]) {
+    /// out_i = finish(i, Σ_j k_ij (p_i − p_j)), the sum as p_i Σ_j k_ij − Σ_j k_ij p_j.
+    fn apply(&self, p: &[f64], out: &mut [f64], finish: impl Fn(usize, f64) -> f64 + Sync) {
         out.par_iter_mut().enumerate().for_each(|(i, f)| {
             let (cols, vals) = self.row(i);
             let mut acc = 0.0;
             for (&j, &k) in cols.iter().zip(vals) {
                 acc += k as f64 * p[j as usize];
             }
-            *f = p[i] * self.row_sum[i] - acc;
+            *f = finish(i, p[i] * self.row_sum[i] - acc);
         });
     }
 }
@@ -750,20 +749,34 @@ fn set_density_targets(
         });
 }
 
-/// The volumes m/ρⁿ of the step's start and each fluid particle's kernel gradient correction
-/// L_i (`solver.gradient_correction = "kernel"`); where M_i is not safely invertible, and for
-/// boundary particles, the perfect lattice's L, `lattice`.
+/// The volumes V_j = m_j/ρⁿ_j of the step's start (boundary particles at the rest density),
+/// taken once per particle for the pair sums that weigh by them.
+fn set_start_volumes(ws: &mut Workspace, ps: &Particles) {
+    let Workspace {
+        rho_start,
+        start_volume,
+        ..
+    } = ws;
+    start_volume.clear();
+    start_volume.par_extend(
+        ps.mass
+            .par_iter()
+            .zip(rho_start.par_iter())
+            .map(|(&m, &rho)| m / rho),
+    );
+}
+
+/// Each fluid particle's kernel gradient correction L_i from the start's volumes
+/// (`solver.gradient_correction = "kernel"` or `"divergence"`); where M_i is not safely
+/// invertible, and for boundary particles, the perfect lattice's L, `lattice`.
 fn set_gradient_corrections(ws: &mut Workspace, ps: &Particles, lattice: f64) {
     let Workspace {
         pairs,
-        rho_start,
         start_volume,
         gradient_correction,
         ..
     } = ws;
     let n = ps.len();
-    start_volume.clear();
-    start_volume.par_extend((0..n).into_par_iter().map(|i| ps.mass[i] / rho_start[i]));
     let volume: &[f64] = start_volume;
     gradient_correction.clear();
     gradient_correction.par_extend((0..n).into_par_iter().map(|i| {
@@ -997,14 +1010,16 @@ fn pressure_acceleration(ws: &mut Workspace, ps: &Particles, c: StepConstants) {
             *a = [scale * gx, scale * gy];
             return;
         }
+        // m_j/(ρ_i ρ_j) = V_j/ρ_i: the division once per particle, not once per pair.
         let (mut ax, mut ay) = (0.0, 0.0);
         for q in pairs.of(i) {
             let j = q.j as usize;
-            let k = -c.correction * ps.mass[j] / (rho_i * rho_start[j]) * (p[j] - p_i) * q.g();
+            let k = start_volume[j] * (p[j] - p_i) * q.g();
             ax += k * q.dx();
             ay += k * q.dy();
         }
-        *a = [ax, ay];
+        let scale = -c.correction / rho_i;
+        *a = [scale * ax, scale * ay];
     });
 }
 
