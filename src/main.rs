@@ -189,6 +189,13 @@ fn run(args: RunArgs) -> Result<(), String> {
         scene.name,
         out.display()
     );
+    if let Some(start) = scene.analysis.start.filter(|&s| s >= t_end) {
+        eprintln!(
+            "karman: note: analysis.start = {start} is not before t_end = {t_end}; the \
+             summary's figures are taken over the second half of the run, from t = {}",
+            karman::run::analysis_start(&scene, t_end)
+        );
+    }
     let mut on_step = |sim: &karman::Simulation| {
         bar.set_position((sim.time() * 1000.0).round() as u64);
         bar.set_message(format!("{:.2}", sim.time()));

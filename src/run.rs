@@ -384,9 +384,14 @@ fn vtk_frame_count(writers: &Option<Writers>) -> usize {
 }
 
 /// Start of the window the summary's figures and the mean fields are taken over: the scene's
-/// `analysis.start`, by default the second half of the run.
-fn analysis_start(scene: &Scene, t_end: f64) -> f64 {
-    scene.analysis.start.unwrap_or(0.5 * t_end).min(t_end)
+/// `analysis.start`, by default the second half of the run. A start at or after the run's end
+/// (a run shortened with `--t-end`, or one that failed early) would leave a window of one step
+/// or none, whose "mean" Cd is one sample: the second half of the run is taken instead.
+pub fn analysis_start(scene: &Scene, t_end: f64) -> f64 {
+    match scene.analysis.start {
+        Some(start) if start < t_end => start,
+        _ => 0.5 * t_end,
+    }
 }
 
 /// Figures of a run from its series.
@@ -492,5 +497,19 @@ mod tests {
         assert_eq!(torn, Err("torn at 3".to_string()));
         let plain: Result<(), String> = super::guarded(|| panic!("plain"));
         assert_eq!(plain, Err("plain".to_string()));
+    }
+
+    /// The scene's start where it lies inside the run; the second half of the run where there
+    /// is no start, or where it is not before the run's end (`seed` starts at t = 40).
+    #[test]
+    fn the_analysis_window_is_never_a_single_step() {
+        let scene = crate::Scene::load("seed").unwrap();
+        assert_eq!(scene.analysis.start, Some(40.0));
+        assert_eq!(super::analysis_start(&scene, 100.0), 40.0);
+        assert_eq!(super::analysis_start(&scene, 40.0), 20.0);
+        assert_eq!(super::analysis_start(&scene, 10.0), 5.0);
+        let mut unset = scene.clone();
+        unset.analysis.start = None;
+        assert_eq!(super::analysis_start(&unset, 10.0), 5.0);
     }
 }

@@ -465,7 +465,8 @@ impl Default for Output {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Analysis {
-    /// Start of the window for St, mean Cd and Cl amplitude; by default the second half of the run.
+    /// Start of the window for St, mean Cd and Cl amplitude; by default, and where it is not
+    /// before the run's end, the second half of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<f64>,
 }
