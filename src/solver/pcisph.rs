@@ -342,7 +342,7 @@ fn gmres(
     set_laplacian_coefficients(ws, ps, dt, constants.correction);
     pressure_laplacian(ws, ps, constants, f_zero, |_, f| f);
     let f_zero: &[f64] = f_zero;
-    laplacian_diagonal(ws, ps, diagonal);
+    copy_into(diagonal, &ws.operator.diagonal);
     let diagonal: &[f64] = diagonal;
     {
         let Workspace {
@@ -535,6 +535,9 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
     // coincident members) get k = 0 from r_ij = 0, and every other pair k_ij ≠ 0, since ∇W is
     // non-zero within the kernel's support.
     let fluid_row = |i: usize| ps.kind[i] == Kind::Fluid;
+    // The diagonal: the neighbours whose pressure does not follow p_i (fluid and the
+    // Dirichlet outlet; walls and inlet extrapolate it).
+    let in_diagonal = |j: usize| matches!(ps.kind[j], Kind::Fluid | Kind::Outlet);
     let coefficient = |i: usize, q: &crate::geometry::Pair| -> f64 {
         let j = q.j as usize;
         let r2 = q.dx() * q.dx() + q.dy() * q.dy();
@@ -544,7 +547,7 @@ fn set_laplacian_coefficients(ws: &mut Workspace, ps: &Particles, dt: f64, corre
         correction * dt * dt * rho_start[i] * ps.mass[j] * 8.0 * q.g() * r2
             / (rs * rs * (r2 + 0.01 * hij * hij))
     };
-    operator.build(ps.len(), pairs, fluid_row, coefficient);
+    operator.build(ps.len(), pairs, fluid_row, in_diagonal, coefficient);
 }
 
 /// out_i = finish(i, F_i), F_i = Σ_j k_ij (p_i − p_j) for the fluid, after extrapolating the
@@ -574,11 +577,15 @@ pub(crate) struct SparseOperator {
     vals: Vec<Vec<f32>>,
     rows: Vec<[u32; 2]>,
     row_sum: Vec<f64>,
+    /// Σ_j k_ij over each row's neighbours j that `in_diagonal` names (the Jacobi sweep's
+    /// diagonal), summed as the row is built, while it is in cache.
+    pub(crate) diagonal: Vec<f64>,
 }
 
 impl SparseOperator {
     /// The rows `has_row` of the pair table, each with its pairs' `coefficient` (the other rows
-    /// empty), in parallel by chunk of rows. A row is two `extend`s of its pair-table row: no
+    /// empty), and each row's diagonal over the neighbours `in_diagonal`, in parallel by chunk
+    /// of rows. A row is two `extend`s of its pair-table row: no
     /// per-pair filter or capacity check, no row sum carried through memory (4.1 → 2.6 ms a
     /// step of `seed` on one thread, for 4 % more entries in the products).
     fn build(
@@ -586,6 +593,7 @@ impl SparseOperator {
         n: usize,
         pairs: &crate::geometry::PairTable,
         has_row: impl Fn(usize) -> bool + Sync,
+        in_diagonal: impl Fn(usize) -> bool + Sync,
         coefficient: impl Fn(usize, &crate::geometry::Pair) -> f64 + Sync,
     ) {
         let chunks = n.div_ceil(ROWS_PER_CHUNK);
@@ -593,16 +601,19 @@ impl SparseOperator {
         self.vals.resize_with(chunks, Vec::new);
         self.rows.resize(n, [0; 2]);
         self.row_sum.resize(n, 0.0);
+        self.diagonal.resize(n, 0.0);
         self.cols
             .par_iter_mut()
             .zip(self.vals.par_iter_mut())
             .zip(self.rows.par_chunks_mut(ROWS_PER_CHUNK))
             .zip(self.row_sum.par_chunks_mut(ROWS_PER_CHUNK))
+            .zip(self.diagonal.par_chunks_mut(ROWS_PER_CHUNK))
             .enumerate()
-            .for_each(|(c, (((cols, vals), rows), sums))| {
+            .for_each(|(c, ((((cols, vals), rows), sums), diagonals))| {
                 cols.clear();
                 vals.clear();
-                for (l, (row, sum)) in rows.iter_mut().zip(sums).enumerate() {
+                let rows = rows.iter_mut().zip(sums).zip(diagonals);
+                for (l, ((row, sum), diagonal)) in rows.enumerate() {
                     let i = c * ROWS_PER_CHUNK + l;
                     let first = cols.len();
                     if has_row(i) {
@@ -611,6 +622,12 @@ impl SparseOperator {
                         vals.extend(row_pairs.iter().map(|q| coefficient(i, q) as f32));
                     }
                     *sum = vals[first..].iter().map(|&k| k as f64).sum();
+                    *diagonal = cols[first..]
+                        .iter()
+                        .zip(&vals[first..])
+                        .filter(|(&j, _)| in_diagonal(j as usize))
+                        .map(|(_, &k)| k as f64)
+                        .sum();
                     *row = [first as u32, cols.len() as u32];
                 }
             });
@@ -635,21 +652,6 @@ impl SparseOperator {
             *f = finish(i, p[i] * self.row_sum[i] - acc);
         });
     }
-}
-
-/// Diagonal of the pressure operator: Σ_j k_ij over the neighbours whose pressure does not
-/// follow p_i (fluid and the Dirichlet outlet; walls and inlet extrapolate it).
-fn laplacian_diagonal(ws: &Workspace, ps: &Particles, out: &mut Vec<f64>) {
-    out.resize(ps.len(), 0.0);
-    out.par_iter_mut().enumerate().for_each(|(i, d)| {
-        let (cols, vals) = ws.operator.row(i);
-        *d = cols
-            .iter()
-            .zip(vals)
-            .filter(|(&j, _)| matches!(ps.kind[j as usize], Kind::Fluid | Kind::Outlet))
-            .map(|(_, &k)| k as f64)
-            .sum();
-    });
 }
 
 /// v*_i = vⁿ_i + Δt (a_np + a_p) for the fluid; strips keep their prescribed velocity, walls
