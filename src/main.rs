@@ -189,11 +189,12 @@ fn run(args: RunArgs) -> Result<(), String> {
         scene.name,
         out.display()
     );
-    if let Some(start) = scene.analysis.start.filter(|&s| s >= t_end) {
+    // The window's rule lives in `analysis_start`; say so where it sets the scene's start aside.
+    let window_start = karman::run::analysis_start(&scene, t_end);
+    if let Some(start) = scene.analysis.start.filter(|&s| s != window_start) {
         eprintln!(
             "karman: note: analysis.start = {start} is not before t_end = {t_end}; the \
-             summary's figures are taken over the second half of the run, from t = {}",
-            karman::run::analysis_start(&scene, t_end)
+             summary's figures are taken over the second half of the run, from t = {window_start}"
         );
     }
     let mut on_step = |sim: &karman::Simulation| {

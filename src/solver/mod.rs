@@ -135,8 +135,9 @@ pub(crate) struct Workspace {
     pub pairs: PairTable,
     /// Summation density at the step's start.
     pub rho_start: Vec<f64>,
-    /// The volumes m/ρ of the step's start, and each fluid particle's kernel gradient
-    /// correction (`solver.gradient_correction = "kernel"` or `"divergence"`).
+    /// The volumes m/ρ of the step's start (every step), and each fluid particle's kernel
+    /// gradient correction (only with `solver.gradient_correction = "kernel"` or
+    /// `"divergence"`).
     pub start_volume: Vec<f64>,
     pub gradient_correction: Vec<bonet1999_gradient_correction::Correction>,
     /// The step's pressure operator.

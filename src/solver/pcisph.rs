@@ -584,10 +584,11 @@ pub(crate) struct SparseOperator {
 
 impl SparseOperator {
     /// The rows `has_row` of the pair table, each with its pairs' `coefficient` (the other rows
-    /// empty), and each row's diagonal over the neighbours `in_diagonal`, in parallel by chunk
-    /// of rows. A row is two `extend`s of its pair-table row: no
+    /// empty), in parallel by chunk of rows. A row is two `extend`s of its pair-table row: no
     /// per-pair filter or capacity check, no row sum carried through memory (4.1 → 2.6 ms a
-    /// step of `seed` on one thread, for 4 % more entries in the products).
+    /// step of `seed` on one thread, for 4 % more entries in the products). The row's sum and
+    /// its diagonal (the entries whose column `in_diagonal` names) are read back from it while
+    /// it is still in cache.
     fn build(
         &mut self,
         n: usize,
