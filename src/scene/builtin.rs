@@ -158,9 +158,12 @@ corner_radius = 1.0
 );
 
 const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
-# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12, which raises both a
-# little), 10 particles per diameter, inflow 6 D upstream, outflow 18 D downstream,
-# periodic in y.
+# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12), 10 particles per
+# diameter, inflow 6 D upstream, outflow 18 D downstream, periodic in y. The domain raises
+# mean Cd by about half of its +16 %; within 10 % of 1.33 (measured 1.41-1.44) it takes
+# 24 D height and the inflow 12 D upstream: --set domain.y_min=-12 --set domain.y_max=12
+# --set domain.x_min=-12 (--set particles.spacing=0.1414 halves the cost for about the same drag),
+# with --t-end 100 --set analysis.start=60. See docs/validation.md.
 name = "re100"
 
 [fluid]
