@@ -295,7 +295,6 @@ fn gmres(
         fluid,
         rhs,
         f_zero,
-        diagonal,
         r,
         z,
         w,
@@ -342,8 +341,10 @@ fn gmres(
     set_laplacian_coefficients(ws, ps, dt, constants.correction);
     pressure_laplacian(ws, ps, constants, f_zero, |_, f| f);
     let f_zero: &[f64] = f_zero;
-    copy_into(diagonal, &ws.operator.diagonal);
-    let diagonal: &[f64] = diagonal;
+    // The Jacobi diagonal, summed as the operator was built: held apart while `apply` borrows
+    // the workspace, and put back with the coarse level at the end.
+    let jacobi = std::mem::take(&mut ws.operator.diagonal);
+    let diagonal: &[f64] = &jacobi;
     {
         let Workspace {
             coarse, operator, ..
@@ -480,6 +481,7 @@ fn gmres(
     *zero_pressure = std::mem::replace(&mut ws.p, x);
     ws.krylov = kv;
     ws.coarse = coarse;
+    ws.operator.diagonal = jacobi;
     Relaxation {
         iterations: done,
         ..Relaxation::default()
@@ -501,7 +503,6 @@ pub(crate) struct KrylovVectors {
     rhs: Vec<f64>,
     /// The boundary extrapolation's part of the operator, F(0).
     f_zero: Vec<f64>,
-    diagonal: Vec<f64>,
     r: Vec<f64>,
     z: Vec<f64>,
     w: Vec<f64>,
