@@ -279,6 +279,104 @@ fn the_kernel_gradient_correction_is_stable_and_deterministic() {
     assert!(mean > 0.8 && mean < 4.0, "mean Cd {mean}");
 }
 
+/// `solver.density_correction = "positions"`: a fluid at rest whose particles are disordered
+/// (density errors of a few per cent) has its error corrected by moving the particles, and
+/// stays at rest with zero pressure; the one-solve default moves them as far but accelerates
+/// the fluid too.
+#[test]
+fn the_density_correction_by_positions_leaves_a_resting_fluid_at_rest() {
+    let step_from_disorder = |overrides: &[&str]| {
+        let mut overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        // Only the density relaxation moves the particles.
+        overrides.push("solver.shifting=0.0".into());
+        let scene = Scene::load("taylor-green")
+            .unwrap()
+            .with_overrides(&overrides)
+            .unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        let d = scene.particles.spacing;
+        let ps = sim.particles_mut();
+        for i in 0..ps.len() {
+            // A fixed disorder of ±0.1 d (no random source: the test repeats exactly).
+            let (a, b) = (
+                (i as f64 * 0.618_034).fract(),
+                (i as f64 * 0.414_214).fract(),
+            );
+            ps.x[i] += 0.2 * d * (a - 0.5);
+            ps.y[i] += 0.2 * d * (b - 0.5);
+            ps.vx[i] = 0.0;
+            ps.vy[i] = 0.0;
+            // No pressure to start from: the vortex's is the scene's initial one.
+            ps.p[i] = 0.0;
+            ps.apx[i] = 0.0;
+            ps.apy[i] = 0.0;
+        }
+        let r = sim.step().unwrap();
+        let ps = sim.particles();
+        let speed = (0..ps.len())
+            .map(|i| ps.vx[i].hypot(ps.vy[i]))
+            .fold(0.0f64, f64::max);
+        let pressure = ps.p.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+        (speed, pressure, r.relaxation, ps.x.clone(), ps.y.clone())
+    };
+    let (speed, pressure, relaxation, x, y) =
+        step_from_disorder(&["solver.density_correction=\"positions\""]);
+    eprintln!("positions: largest speed {speed:e}, |p| {pressure:e}, {relaxation:?}");
+    assert_eq!(speed, 0.0);
+    assert_eq!(pressure, 0.0);
+    // Both solves are counted: the divergence-free one starts converged, the second works.
+    assert!(relaxation.iterations >= 1);
+    let (speed, _, _, xv, yv) = step_from_disorder(&[]);
+    eprintln!("velocities: largest speed {speed:e}");
+    assert!(speed > 0.0);
+    // The same positions either way (the same solve for them, from a zero pressure), and not
+    // those of a step without the correction (the particles are in the same order in all three:
+    // the same start sorts them alike).
+    assert_eq!((&x, &y), (&xv, &yv));
+    let (_, _, _, x0, y0) = step_from_disorder(&["solver.density_relaxation=0.0"]);
+    let moved = (0..x.len())
+        .map(|i| (x[i] - x0[i]).hypot(y[i] - y0[i]))
+        .fold(0.0f64, f64::max);
+    eprintln!("the correction moved particles by up to {moved:e}");
+    assert!(moved > 0.0);
+}
+
+/// With the density corrected by the positions the cylinder run is stable and plausible, its
+/// forces do not depend on the thread count, and they differ from the one-solve default's.
+#[test]
+fn the_density_correction_by_positions_is_stable_and_deterministic() {
+    let positions = small_cylinder()
+        .with_overrides(&["solver.density_correction=\"positions\"".into()])
+        .unwrap();
+    let run = |scene: &Scene, threads: usize, steps: usize| {
+        on_threads(threads, || {
+            let mut sim = Simulation::new(scene).unwrap();
+            let mut worst = 0.0f64;
+            let forces: Vec<_> = (0..steps)
+                .map(|_| {
+                    let r = sim.step().unwrap();
+                    worst = worst.max(r.relaxation.max_error);
+                    r.force
+                })
+                .collect();
+            assert_mass_books(&sim);
+            (forces, worst)
+        })
+    };
+    let (one, _) = run(&positions, 1, 20);
+    let (two, _) = run(&positions, 2, 20);
+    assert_bitwise_equal(&one, &two);
+    let (velocities, _) = run(&small_cylinder(), 2, 20);
+    assert!(one.iter().zip(&velocities).any(|(a, b)| a.fx != b.fx));
+    let (forces, worst) = run(&in_free_stream(positions), 2, 250);
+    let late = &forces[150..];
+    let mean = late.iter().map(|f| f.cd).sum::<f64>() / late.len() as f64;
+    eprintln!("positions: mean Cd over t in [1.5, 2.5] {mean:.3}, worst density error {worst:.3}");
+    assert!(forces.iter().all(|f| f.cd.is_finite() && f.cl.is_finite()));
+    assert!(worst < 0.2, "density error {worst}");
+    assert!(mean > 0.8 && mean < 4.0, "mean Cd {mean}");
+}
+
 /// A restored state replays the following steps bitwise (the step depends on the state only).
 #[test]
 fn restored_state_replays_bitwise() {

@@ -379,6 +379,29 @@ pub struct Solver {
     /// (docs/validation.md, "The kernel gradient correction").
     #[serde(default)]
     pub gradient_correction: GradientCorrection,
+    /// What the density relaxation's share γ (ρ_rest − ρⁿ) of the error moves. `velocities`:
+    /// one pressure solve for the divergence and the error together, as the seed's
+    /// predictor–corrector does; the pressure that removes the error accelerates the fluid and
+    /// is part of the force on the cylinder. `positions`: the divergence-free pressure is the
+    /// step's pressure and sets the velocities; a second solve for the error's share moves the
+    /// particles only (as Hu & Adams 2007 correct the density by the positions), so the
+    /// particles' disorder no longer drives pressure noise into the flow and the force, for
+    /// the cost of that second solve (docs/validation.md, "The density correction by the
+    /// positions").
+    #[serde(default)]
+    pub density_correction: DensityCorrection,
+}
+
+/// What the density relaxation's error share moves (`solver.density_correction`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityCorrection {
+    /// One solve: the pressure removes the divergence and the error, and accelerates the fluid.
+    #[default]
+    Velocities,
+    /// Two solves: the divergence-free pressure sets the velocities, the error's moves the
+    /// particles only.
+    Positions,
 }
 
 /// The correction of the relaxation's gradients (`solver.gradient_correction`).
@@ -422,6 +445,7 @@ impl Default for Solver {
             hydrostatic_balance: false,
             outlet_pressure: OutletPressure::default(),
             gradient_correction: GradientCorrection::default(),
+            density_correction: DensityCorrection::default(),
         }
     }
 }
@@ -1209,6 +1233,29 @@ mod tests {
         }
         let e = set("\"none\"").unwrap_err();
         assert_eq!(e.key, "solver.gradient_correction", "{e}");
+    }
+
+    #[test]
+    fn density_correction_moves_the_velocities_unless_set() {
+        let scene = Scene::load("seed").unwrap();
+        assert_eq!(
+            scene.solver.density_correction,
+            DensityCorrection::Velocities
+        );
+        let set =
+            |value: &str| scene.with_overrides(&[format!("solver.density_correction={value}")]);
+        for (value, expected) in [
+            ("\"positions\"", DensityCorrection::Positions),
+            ("\"velocities\"", DensityCorrection::Velocities),
+        ] {
+            let changed = set(value).unwrap();
+            assert_eq!(changed.solver.density_correction, expected);
+            assert!(changed
+                .to_toml()
+                .contains(&format!("density_correction = {value}")));
+        }
+        let e = set("\"pressure\"").unwrap_err();
+        assert_eq!(e.key, "solver.density_correction", "{e}");
     }
 
     #[test]

@@ -156,6 +156,8 @@ pub(crate) struct Workspace {
     pub target_change: Vec<f64>,
     pub residual: Vec<f64>,
     pub p: Vec<f64>,
+    /// The divergence-free solve's results (`solver.density_correction = "positions"`).
+    pub divergence_free: pcisph::DivergenceFree,
     /// The step's boundary particles (walls and strips), whose pressure is extrapolated from
     /// the fluid's in each of the corrector's dozen evaluations: a few per cent of the
     /// particles, so those passes skip the fluid.

@@ -35,6 +35,12 @@
 //!   scalar on the difference form, which conserves momentum; `"kernel"` corrects it by L_i
 //!   too (as much less noise, but a Taylor–Green box gains energy), and `"lattice"` corrects
 //!   neither (bitwise the solver before 2026-12-23).
+//! * Density correction (`solver.density_correction`): by default the one solve's pressure
+//!   removes the divergence and the error's share γ together, and moves the fluid with both.
+//!   `"positions"` solves for the divergence alone (the step's pressure and velocities), then
+//!   again with the error's share added, keeping only that solve's positions: the correction
+//!   moves the particles without accelerating the fluid, and the lift's noise falls to a third
+//!   at Re = 100 for one more solve on the same operator (docs/validation.md).
 
 use crate::geometry::ROWS_PER_CHUNK;
 use crate::kernel::WendlandC2;
@@ -44,7 +50,7 @@ use rayon::prelude::*;
 use super::bonet1999_gradient_correction as kgc;
 use super::vectors::{axpy, axpy_then_dot, copy_into, masked_dot, masked_sum, scale_into};
 use super::{Simulation, Workspace};
-use crate::scene::{GradientCorrection, OutletPressure, RelaxationMethod};
+use crate::scene::{DensityCorrection, GradientCorrection, OutletPressure, RelaxationMethod};
 
 /// Σ_j |∇W_ij|² + |Σ_j ∇W_ij|² over a full square-lattice neighbourhood of spacing 1 with
 /// h = h_factor (the prototype particle of PCISPH). For spacing d the sums scale as d⁻⁶, which
@@ -136,6 +142,7 @@ struct StepConstants {
 /// What one relaxation did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Relaxation {
+    /// Corrector iterations (of both solves with `solver.density_correction = "positions"`).
     pub iterations: usize,
     /// Mean |ρ* − ρ_target| / ρ_rest at the last iteration (what the tolerance is tested on).
     pub residual: f64,
@@ -185,7 +192,14 @@ impl Simulation {
         // after 0.002, and a step of 1e-9 went unstable.
         let share = (dt / stable_dt).min(1.0);
         let gamma = self.scene.solver.density_relaxation * share * share;
-        set_density_targets(ws, ps, rho_rest, gamma, closed);
+        // `solver.density_correction = "positions"`: the first solve asks for the divergence
+        // alone, and the error's share γ comes in a second one that only moves the particles.
+        let by_positions =
+            self.scene.solver.density_correction == DensityCorrection::Positions && gamma > 0.0;
+        let reference = set_density_targets(ws, ps, rho_rest, closed);
+        if !by_positions {
+            add_error_share(ws, ps, gamma, reference);
+        }
         set_start_volumes(ws, ps);
         let correction = self.params.pressure_lattice_correction;
         let (kernel_gradient, kernel_divergence) = match self.scene.solver.gradient_correction {
@@ -218,8 +232,16 @@ impl Simulation {
             rest_over_rho0: rho_rest / self.params.rho0,
             outlet_fixed_mean: self.scene.solver.outlet_pressure == OutletPressure::FixedMean,
         };
-        let stiffness_of = |i: usize| stiffness(ps.diameter[i], dt, self.prototype_sum, correction);
-        let report = match self.scene.solver.method {
+        let method = self.scene.solver.method;
+        if method == RelaxationMethod::Gmres {
+            let b = self.layout.bounds;
+            let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
+            let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
+            ws.coarse.aggregate(ps, b, self.periodicity, cell);
+        }
+        let prototype_sum = self.prototype_sum;
+        // `again`: the step's second solve, on the operator the first one built.
+        let solve = |ws: &mut Workspace, again: bool| match method {
             RelaxationMethod::Pcisph => {
                 let mut report = Relaxation::default();
                 for k in 1..=iterations {
@@ -227,7 +249,8 @@ impl Simulation {
                     // p_i += δ_i (ρ*_i − ρ_target,i)
                     for i in 0..n {
                         if ps.kind[i] == Kind::Fluid {
-                            ws.p[i] -= stiffness_of(i) * ws.residual[i];
+                            ws.p[i] -= stiffness(ps.diameter[i], dt, prototype_sum, correction)
+                                * ws.residual[i];
                         }
                     }
                     if closed {
@@ -247,14 +270,25 @@ impl Simulation {
                 report
             }
             RelaxationMethod::Gmres => {
-                let b = self.layout.bounds;
-                let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
-                let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
-                ws.coarse.aggregate(ps, b, self.periodicity, cell);
-                gmres(ws, ps, constants, closed, iterations, tolerance)
+                gmres(ws, ps, constants, closed, iterations, tolerance, again)
             }
         };
+        let mut report = solve(ws, false);
         evaluate(ws, ps, constants);
+        if by_positions {
+            // The divergence-free solve's pressure, acceleration and velocities are the step's;
+            // the second solve, started from its pressure, adds the error's share to the
+            // targets, and only its positions are kept. Both solves' iterations are counted.
+            let DivergenceFree { vx, vy, p, ap } = &mut ws.divergence_free;
+            copy_into(vx, &ws.vxs);
+            copy_into(vy, &ws.vys);
+            copy_into(p, &ws.p);
+            ap.clear();
+            ap.extend_from_slice(&ws.ap);
+            add_error_share(ws, ps, gamma, reference);
+            report.iterations += solve(ws, true).iterations;
+            evaluate(ws, ps, constants);
+        }
         let (residual, mean, max) = density_errors(ws, ps, rho_rest);
         let report = Relaxation {
             residual,
@@ -263,8 +297,25 @@ impl Simulation {
             ..report
         };
         move_from_start(ws, ps, dt, self.periodicity);
+        if by_positions {
+            let kept = &mut ws.divergence_free;
+            std::mem::swap(&mut ws.vxs, &mut kept.vx);
+            std::mem::swap(&mut ws.vys, &mut kept.vy);
+            std::mem::swap(&mut ws.p, &mut kept.p);
+            std::mem::swap(&mut ws.ap, &mut kept.ap);
+        }
         report
     }
+}
+
+/// The divergence-free solve's results, held while the second solve of
+/// `solver.density_correction = "positions"` finds the step's positions.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct DivergenceFree {
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    p: Vec<f64>,
+    ap: Vec<[f64; 2]>,
 }
 
 /// The corrector as a Krylov method: the K corrector iterations are GMRES(K) iterations (Saad &
@@ -281,6 +332,7 @@ fn gmres(
     closed: bool,
     iterations: usize,
     tolerance: Option<f64>,
+    operator_ready: bool,
 ) -> Relaxation {
     let StepConstants {
         dt, rho_rest, body, ..
@@ -338,14 +390,18 @@ fn gmres(
     // Operator: the density change a pressure field makes, Δt² ρ_i ∇·(∇p/ρ)_i, with the compact
     // SPH Laplacian; boundary pressures follow the fluid's by extrapolation (affine, so
     // A y = F(y) − F(0)).
-    set_laplacian_coefficients(ws, ps, dt, constants.correction);
-    pressure_laplacian(ws, ps, constants, f_zero, |_, f| f);
+    // A second solve in the same step (`solver.density_correction = "positions"`) has the
+    // same operator, F(0) and coarse factors: only its right-hand side is new.
+    if !operator_ready {
+        set_laplacian_coefficients(ws, ps, dt, constants.correction);
+        pressure_laplacian(ws, ps, constants, f_zero, |_, f| f);
+    }
     let f_zero: &[f64] = f_zero;
     // The Jacobi diagonal, summed as the operator was built: held apart while `apply` borrows
     // the workspace, and put back with the coarse level at the end.
     let jacobi = std::mem::take(&mut ws.operator.diagonal);
     let diagonal: &[f64] = &jacobi;
-    {
+    if !operator_ready {
         let Workspace {
             coarse, operator, ..
         } = &mut *ws;
@@ -701,14 +757,9 @@ fn move_from_start(ws: &mut Workspace, ps: &Particles, dt: f64, per: crate::geom
 }
 
 /// Summation density at the step's start, ρⁿ_i = Σ_j m_j W_ij, and the step's target change
-/// ρ_target − ρⁿ = γ (ρ_rest − ρⁿ) (boundary particles: 0).
-fn set_density_targets(
-    ws: &mut Workspace,
-    ps: &Particles,
-    rho_rest: f64,
-    gamma: f64,
-    closed: bool,
-) {
+/// without the error's share, 0 (a divergence-free motion). Returns the density the error is
+/// measured against: ρ_rest, or in a closed or periodic box the fluid's mean.
+fn set_density_targets(ws: &mut Workspace, ps: &Particles, rho_rest: f64, closed: bool) -> f64 {
     let Workspace {
         pairs,
         rho_start,
@@ -717,6 +768,7 @@ fn set_density_targets(
     } = ws;
     let n = ps.len();
     rho_start.resize(n, rho_rest);
+    target_change.clear();
     target_change.resize(n, 0.0);
     rho_start.par_iter_mut().enumerate().for_each(|(i, rs)| {
         *rs = if ps.kind[i] == Kind::Fluid {
@@ -725,31 +777,37 @@ fn set_density_targets(
             rho_rest
         };
     });
-    let reference = if closed {
-        let (mut sm, mut sr) = (0.0, 0.0);
-        for i in 0..n {
-            if ps.kind[i] == Kind::Fluid {
-                sm += ps.mass[i];
-                sr += ps.mass[i] * rho_start[i];
-            }
+    if !closed {
+        return rho_rest;
+    }
+    let (mut sm, mut sr) = (0.0, 0.0);
+    for i in 0..n {
+        if ps.kind[i] == Kind::Fluid {
+            sm += ps.mass[i];
+            sr += ps.mass[i] * rho_start[i];
         }
-        if sm > 0.0 {
-            sr / sm
-        } else {
-            rho_rest
-        }
+    }
+    if sm > 0.0 {
+        sr / sm
     } else {
         rho_rest
-    };
+    }
+}
+
+/// The error's share in the target change: ρ_target − ρⁿ += γ (reference − ρⁿ) for the fluid.
+fn add_error_share(ws: &mut Workspace, ps: &Particles, gamma: f64, reference: f64) {
+    let Workspace {
+        rho_start,
+        target_change,
+        ..
+    } = ws;
     (&*rho_start, &mut *target_change)
         .into_par_iter()
         .enumerate()
         .for_each(|(i, (&rho_n, t))| {
-            *t = if ps.kind[i] == Kind::Fluid {
-                gamma * (reference - rho_n)
-            } else {
-                0.0
-            };
+            if ps.kind[i] == Kind::Fluid {
+                *t += gamma * (reference - rho_n);
+            }
         });
 }
 
