@@ -239,14 +239,10 @@ fn forces_do_not_depend_on_the_thread_count() {
     assert_bitwise_equal(&one, &two);
 }
 
-/// With each particle's kernel gradient correction (`solver.gradient_correction = "kernel"`)
-/// the cylinder run is as stable and plausible as with the lattice's scalar, its forces do not
-/// depend on the thread count, and they differ from the lattice path's (the option is live).
-#[test]
-fn the_kernel_gradient_correction_is_stable_and_deterministic() {
-    let kernel = small_cylinder()
-        .with_overrides(&["solver.gradient_correction=\"kernel\"".into()])
-        .unwrap();
+/// A solver option on the small cylinder: the run is stable and plausible, its forces do not
+/// depend on the thread count, and they differ from the defaults' (the option is live).
+fn assert_option_is_stable_and_deterministic(label: &str, option: &str) {
+    let changed = small_cylinder().with_overrides(&[option.into()]).unwrap();
     let run = |scene: &Scene, threads: usize, steps: usize| {
         on_threads(threads, || {
             let mut sim = Simulation::new(scene).unwrap();
@@ -262,21 +258,30 @@ fn the_kernel_gradient_correction_is_stable_and_deterministic() {
             (forces, worst)
         })
     };
-    let (one, _) = run(&kernel, 1, 20);
-    let (two, _) = run(&kernel, 2, 20);
+    let (one, _) = run(&changed, 1, 20);
+    let (two, _) = run(&changed, 2, 20);
     assert_bitwise_equal(&one, &two);
-    let (lattice, _) = run(&small_cylinder(), 2, 20);
-    assert!(one.iter().zip(&lattice).any(|(a, b)| a.fx != b.fx));
+    let (default, _) = run(&small_cylinder(), 2, 20);
+    assert!(one.iter().zip(&default).any(|(a, b)| a.fx != b.fx));
     // To t = 2.5 in the free stream: past the start's transient.
-    let (forces, worst) = run(&in_free_stream(kernel), 2, 250);
+    let (forces, worst) = run(&in_free_stream(changed), 2, 250);
     let late = &forces[150..];
     let mean = late.iter().map(|f| f.cd).sum::<f64>() / late.len() as f64;
-    eprintln!(
-        "kernel correction: mean Cd over t in [1.5, 2.5] {mean:.3}, worst density error {worst:.3}"
-    );
+    eprintln!("{label}: mean Cd over t in [1.5, 2.5] {mean:.3}, worst density error {worst:.3}");
     assert!(forces.iter().all(|f| f.cd.is_finite() && f.cl.is_finite()));
     assert!(worst < 0.2, "density error {worst}");
     assert!(mean > 0.8 && mean < 4.0, "mean Cd {mean}");
+}
+
+/// With each particle's kernel gradient correction (`solver.gradient_correction = "kernel"`)
+/// the cylinder run is as stable and plausible as with the defaults, its forces do not depend
+/// on the thread count, and they differ from the default path's (the option is live).
+#[test]
+fn the_kernel_gradient_correction_is_stable_and_deterministic() {
+    assert_option_is_stable_and_deterministic(
+        "kernel correction",
+        "solver.gradient_correction=\"kernel\"",
+    );
 }
 
 /// `solver.density_correction = "positions"`: a fluid at rest whose particles are disordered
@@ -345,36 +350,10 @@ fn the_density_correction_by_positions_leaves_a_resting_fluid_at_rest() {
 /// forces do not depend on the thread count, and they differ from the one-solve default's.
 #[test]
 fn the_density_correction_by_positions_is_stable_and_deterministic() {
-    let positions = small_cylinder()
-        .with_overrides(&["solver.density_correction=\"positions\"".into()])
-        .unwrap();
-    let run = |scene: &Scene, threads: usize, steps: usize| {
-        on_threads(threads, || {
-            let mut sim = Simulation::new(scene).unwrap();
-            let mut worst = 0.0f64;
-            let forces: Vec<_> = (0..steps)
-                .map(|_| {
-                    let r = sim.step().unwrap();
-                    worst = worst.max(r.relaxation.max_error);
-                    r.force
-                })
-                .collect();
-            assert_mass_books(&sim);
-            (forces, worst)
-        })
-    };
-    let (one, _) = run(&positions, 1, 20);
-    let (two, _) = run(&positions, 2, 20);
-    assert_bitwise_equal(&one, &two);
-    let (velocities, _) = run(&small_cylinder(), 2, 20);
-    assert!(one.iter().zip(&velocities).any(|(a, b)| a.fx != b.fx));
-    let (forces, worst) = run(&in_free_stream(positions), 2, 250);
-    let late = &forces[150..];
-    let mean = late.iter().map(|f| f.cd).sum::<f64>() / late.len() as f64;
-    eprintln!("positions: mean Cd over t in [1.5, 2.5] {mean:.3}, worst density error {worst:.3}");
-    assert!(forces.iter().all(|f| f.cd.is_finite() && f.cl.is_finite()));
-    assert!(worst < 0.2, "density error {worst}");
-    assert!(mean > 0.8 && mean < 4.0, "mean Cd {mean}");
+    assert_option_is_stable_and_deterministic(
+        "positions",
+        "solver.density_correction=\"positions\"",
+    );
 }
 
 /// A restored state replays the following steps bitwise (the step depends on the state only).
