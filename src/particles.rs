@@ -107,6 +107,9 @@ particle_fields! {
     /// Pressure acceleration of the last step: warm start of the density relaxation.
     apx: f64,
     apy: f64,
+    /// The share of the last step's pressure that corrected its density error by the
+    /// positions (`solver.density_correction = "positions"`): the warm start of that solve.
+    p_density: f64,
     /// Resolution level: 0 finest, one more per buffer outward (multi-resolution scenes).
     level: u8,
     /// Id of the split/merge pair this particle belongs to; 0 = a free particle.

@@ -324,8 +324,11 @@ fn the_density_correction_by_positions_leaves_a_resting_fluid_at_rest() {
         let pressure = ps.p.iter().fold(0.0f64, |m, p| m.max(p.abs()));
         (speed, pressure, r.relaxation, ps.x.clone(), ps.y.clone())
     };
-    let (speed, pressure, relaxation, x, y) =
-        step_from_disorder(&["solver.density_correction=\"positions\""]);
+    // As many iterations as the default's one solve, so that its positions can be compared.
+    let (speed, pressure, relaxation, x, y) = step_from_disorder(&[
+        "solver.density_correction=\"positions\"",
+        "solver.position_iterations=10",
+    ]);
     eprintln!("positions: largest speed {speed:e}, |p| {pressure:e}, {relaxation:?}");
     assert_eq!(speed, 0.0);
     assert_eq!(pressure, 0.0);
@@ -344,6 +347,38 @@ fn the_density_correction_by_positions_leaves_a_resting_fluid_at_rest() {
         .fold(0.0f64, f64::max);
     eprintln!("the correction moved particles by up to {moved:e}");
     assert!(moved > 0.0);
+}
+
+/// The second solve of the position correction starts from the last step's correction: with
+/// that warm start its default 2 iterations hold the density error of a cylinder run where
+/// 10 iterations hold it, and below that of 2 started from the divergence-free pressure alone.
+#[test]
+fn the_position_correction_warm_start_converges_in_two_iterations() {
+    let mean_error = |overrides: &[&str]| {
+        let mut overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        overrides.push("solver.density_correction=\"positions\"".into());
+        let scene = small_cylinder().with_overrides(&overrides).unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        let errors: Vec<f64> = (0..150)
+            .map(|_| sim.step().unwrap().relaxation.mean_error)
+            .collect();
+        // Over the last 50 steps, once the flow has passed the start.
+        errors[100..].iter().sum::<f64>() / 50.0
+    };
+    let warm_two = mean_error(&[]);
+    let ten = mean_error(&["solver.position_iterations=10"]);
+    // No memory: both solves start afresh, the second from the divergence-free pressure.
+    let cold_two = mean_error(&["solver.pressure_memory=0.0"]);
+    eprintln!("mean density error: warm 2 {warm_two:.3e}, 10 {ten:.3e}, cold 2 {cold_two:.3e}");
+    assert!(warm_two.is_finite() && warm_two > 0.0);
+    assert!(
+        warm_two <= 1.2 * ten,
+        "warm 2 {warm_two:e} against 10 {ten:e}"
+    );
+    assert!(
+        warm_two < 0.8 * cold_two,
+        "warm 2 {warm_two:e} against cold 2 {cold_two:e}"
+    );
 }
 
 /// With the density corrected by the positions the cylinder run is stable and plausible, its

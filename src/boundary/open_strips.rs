@@ -387,6 +387,7 @@ fn copy_at(ps: &Particles, i: usize, dx: f64, rho0: f64) -> Particle {
     fresh.rho = rho0;
     fresh.apx = 0.0;
     fresh.apy = 0.0;
+    fresh.p_density = 0.0;
     fresh
 }
 

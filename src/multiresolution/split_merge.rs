@@ -149,6 +149,7 @@ pub fn merge(
         vorticity: wa * a.vorticity + wb * b.vorticity,
         apx: wa * a.apx + wb * b.apx,
         apy: wa * a.apy + wb * b.apy,
+        p_density: wa * a.p_density + wb * b.p_density,
         level: a.level + 1,
         pair: 0,
         pair_from_split: false,

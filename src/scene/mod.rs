@@ -390,6 +390,12 @@ pub struct Solver {
     /// positions").
     #[serde(default)]
     pub density_correction: DensityCorrection,
+    /// Iterations of that second solve (`positions` only). It starts from the step's
+    /// divergence-free pressure plus the last step's correction (times `pressure_memory`),
+    /// which changes little from step to step: 2 iterations leave the density error of 10
+    /// started without it (docs/validation.md, "The second solve's warm start").
+    #[serde(default = "default_position_iterations")]
+    pub position_iterations: usize,
 }
 
 /// What the density relaxation's error share moves (`solver.density_correction`).
@@ -446,6 +452,7 @@ impl Default for Solver {
             outlet_pressure: OutletPressure::default(),
             gradient_correction: GradientCorrection::default(),
             density_correction: DensityCorrection::default(),
+            position_iterations: default_position_iterations(),
         }
     }
 }
@@ -510,6 +517,10 @@ fn default_cfl() -> f64 {
 fn default_iterations() -> usize {
     10
 }
+fn default_position_iterations() -> usize {
+    2
+}
+
 fn default_max_iterations() -> usize {
     50
 }
@@ -863,6 +874,12 @@ impl Scene {
                     format!("must be in 1..=1000, got {}", s.max_iterations),
                 );
             }
+        }
+        if s.position_iterations == 0 || s.position_iterations > 1000 {
+            return err(
+                "solver.position_iterations",
+                format!("must be in 1..=1000, got {}", s.position_iterations),
+            );
         }
         within("solver.density_relaxation", s.density_relaxation, 0.0, 1.0)?;
         within("solver.pressure_memory", s.pressure_memory, 0.0, 1.0)?;
@@ -1256,6 +1273,17 @@ mod tests {
         }
         let e = set("\"pressure\"").unwrap_err();
         assert_eq!(e.key, "solver.density_correction", "{e}");
+        // The second solve's iterations: 2 unless set, at least one.
+        assert_eq!(scene.solver.position_iterations, 2);
+        let iterations =
+            |value: &str| scene.with_overrides(&[format!("solver.position_iterations={value}")]);
+        let changed = iterations("5").unwrap();
+        assert_eq!(changed.solver.position_iterations, 5);
+        assert!(changed.to_toml().contains("position_iterations = 5"));
+        for bad in ["0", "1001"] {
+            let e = iterations(bad).unwrap_err();
+            assert_eq!(e.key, "solver.position_iterations", "{e}");
+        }
     }
 
     #[test]

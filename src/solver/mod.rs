@@ -154,6 +154,8 @@ pub(crate) struct Workspace {
     pub rho_star: Vec<f64>,
     /// ρ_target − ρⁿ: the density change the step asks for.
     pub target_change: Vec<f64>,
+    /// Its share γ (ρ_rest − ρⁿ) of the starting density error.
+    pub error_share: Vec<f64>,
     pub residual: Vec<f64>,
     pub p: Vec<f64>,
     /// The divergence-free solve's results (`solver.density_correction = "positions"`).
@@ -830,6 +832,10 @@ impl Simulation {
                 }
                 *p = ws.p[i];
             });
+        let correction = &ws.divergence_free.correction;
+        if correction.len() == ps.len() {
+            ps.p_density.copy_from_slice(correction);
+        }
         let force = match &self.scene.cylinder {
             Some(c) => cylinder_force(
                 ps,

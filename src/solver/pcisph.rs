@@ -241,7 +241,7 @@ impl Simulation {
         }
         let prototype_sum = self.prototype_sum;
         // `again`: the step's second solve, on the operator the first one built.
-        let solve = |ws: &mut Workspace, again: bool| match method {
+        let solve = |ws: &mut Workspace, again: bool, iterations: usize| match method {
             RelaxationMethod::Pcisph => {
                 let mut report = Relaxation::default();
                 for k in 1..=iterations {
@@ -273,21 +273,35 @@ impl Simulation {
                 gmres(ws, ps, constants, closed, iterations, tolerance, again)
             }
         };
-        let mut report = solve(ws, false);
+        ws.divergence_free.correction.clear();
+        let mut report = solve(ws, false, iterations);
         evaluate(ws, ps, constants);
         if by_positions {
             // The divergence-free solve's pressure, acceleration and velocities are the step's;
-            // the second solve, started from its pressure, adds the error's share to the
-            // targets, and only its positions are kept. Both solves' iterations are counted.
-            let DivergenceFree { vx, vy, p, ap } = &mut ws.divergence_free;
+            // the second solve adds the error's share to the targets, and only its positions
+            // are kept. Both solves' iterations are counted.
+            let DivergenceFree { vx, vy, p, ap, .. } = &mut ws.divergence_free;
             copy_into(vx, &ws.vxs);
             copy_into(vy, &ws.vys);
             copy_into(p, &ws.p);
             ap.clear();
             ap.extend_from_slice(&ws.ap);
             add_error_share(ws, ps, gamma, reference);
-            report.iterations += solve(ws, true).iterations;
+            // It starts from the divergence-free pressure plus the last step's correction: the
+            // density error, and so the pressure that removes its share, changes little from
+            // one step to the next.
+            for i in 0..n {
+                if ps.kind[i] == Kind::Fluid {
+                    ws.p[i] += memory * ps.p_density[i];
+                }
+            }
+            let second = self.scene.solver.position_iterations;
+            report.iterations += solve(ws, true, second).iterations;
             evaluate(ws, ps, constants);
+            let kept = &mut ws.divergence_free;
+            kept.correction.clear();
+            kept.correction
+                .extend(ws.p.iter().zip(&kept.p).map(|(full, div)| full - div));
         }
         let (residual, mean, max) = density_errors(ws, ps, rho_rest);
         let report = Relaxation {
@@ -316,6 +330,9 @@ pub(crate) struct DivergenceFree {
     vy: Vec<f64>,
     p: Vec<f64>,
     ap: Vec<[f64; 2]>,
+    /// The second solve's pressure less the first's, for the next step's warm start (empty
+    /// when the step made no second solve).
+    pub(crate) correction: Vec<f64>,
 }
 
 /// The corrector as a Krylov method: the K corrector iterations are GMRES(K) iterations (Saad &
@@ -366,16 +383,27 @@ fn gmres(
     zero_pressure.clear();
     zero_pressure.resize(n, 0.0);
     let x0 = std::mem::replace(&mut ws.p, std::mem::take(zero_pressure));
-    if body == [0.0; 2] {
-        // No pressure and no body force for the walls to extrapolate: no pressure acceleration.
-        ws.ap.clear();
-        ws.ap.resize(n, [0.0; 2]);
-        predict_velocities(ws, ps, dt);
-        predict_density(ws, ps, dt, rho_rest, constants.kernel_divergence);
+    if operator_ready {
+        // The step's second solve: its targets are the first's plus the error's share, and
+        // r(0) changes by just that (the first solve's right-hand side is still here).
+        for i in 0..n {
+            if fluid[i] {
+                rhs[i] += ws.error_share[i];
+            }
+        }
     } else {
-        evaluate(ws, ps, constants);
+        if body == [0.0; 2] {
+            // No pressure and no body force for the walls to extrapolate: no pressure
+            // acceleration.
+            ws.ap.clear();
+            ws.ap.resize(n, [0.0; 2]);
+            predict_velocities(ws, ps, dt);
+            predict_density(ws, ps, dt, rho_rest, constants.kernel_divergence);
+        } else {
+            evaluate(ws, ps, constants);
+        }
+        copy_into(rhs, &ws.residual);
     }
-    copy_into(rhs, &ws.residual);
     if closed {
         // A closed box cannot change its volume: only the zero-mean part of the residual can
         // be removed (the operator's range), the rest is left to the density relaxation γ.
@@ -799,14 +827,18 @@ fn add_error_share(ws: &mut Workspace, ps: &Particles, gamma: f64, reference: f6
     let Workspace {
         rho_start,
         target_change,
+        error_share,
         ..
     } = ws;
-    (&*rho_start, &mut *target_change)
+    error_share.resize(ps.len(), 0.0);
+    (&*rho_start, &mut *target_change, &mut *error_share)
         .into_par_iter()
         .enumerate()
-        .for_each(|(i, (&rho_n, t))| {
+        .for_each(|(i, (&rho_n, t, share))| {
+            *share = 0.0;
             if ps.kind[i] == Kind::Fluid {
-                *t += gamma * (reference - rho_n);
+                *share = gamma * (reference - rho_n);
+                *t += *share;
             }
         });
 }
