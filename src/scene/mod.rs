@@ -652,6 +652,14 @@ impl Scene {
                 ))
             }
         };
+        // A number of solver iterations: at least one, and a bound against typos.
+        let iteration_count = |k: &str, v: usize| -> Result<(), SceneError> {
+            if (1..=1000).contains(&v) {
+                Ok(())
+            } else {
+                err(k, format!("must be in 1..=1000, got {v}"))
+            }
+        };
         if self.name.trim().is_empty() {
             return err("name", "must not be empty".into());
         }
@@ -860,27 +868,12 @@ impl Scene {
             return err("time.cfl", format!("must be ≤ 1, got {}", self.time.cfl));
         }
         let s = &self.solver;
-        if s.iterations == 0 || s.iterations > 1000 {
-            return err(
-                "solver.iterations",
-                format!("must be in 1..=1000, got {}", s.iterations),
-            );
-        }
+        iteration_count("solver.iterations", s.iterations)?;
         if let Some(tol) = s.tolerance {
             positive("solver.tolerance", tol)?;
-            if s.max_iterations == 0 || s.max_iterations > 1000 {
-                return err(
-                    "solver.max_iterations",
-                    format!("must be in 1..=1000, got {}", s.max_iterations),
-                );
-            }
+            iteration_count("solver.max_iterations", s.max_iterations)?;
         }
-        if s.position_iterations == 0 || s.position_iterations > 1000 {
-            return err(
-                "solver.position_iterations",
-                format!("must be in 1..=1000, got {}", s.position_iterations),
-            );
-        }
+        iteration_count("solver.position_iterations", s.position_iterations)?;
         within("solver.density_relaxation", s.density_relaxation, 0.0, 1.0)?;
         within("solver.pressure_memory", s.pressure_memory, 0.0, 1.0)?;
         finite("solver.shifting", s.shifting)?;
