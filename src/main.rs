@@ -29,6 +29,18 @@ enum Command {
     },
     /// List the built-in scenes.
     Scenes,
+    /// The wake's figures (St, mean Cd, Cl amplitude, Cl ratio) of a run folder over another
+    /// window than the run's, printed as JSON with summary.json's keys.
+    Analyse {
+        /// A folder `karman run` wrote.
+        dir: PathBuf,
+        /// Window start (default: the run's own, from its summary.json).
+        #[arg(long)]
+        start: Option<f64>,
+        /// Window end (default: the last step).
+        #[arg(long)]
+        end: Option<f64>,
+    },
     /// Cost figures: 1 and 2 threads at three particle sizes of seed-single.
     Bench {
         /// Steps timed per configuration (after 3 warm-up steps).
@@ -131,6 +143,7 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
+        Command::Analyse { dir, start, end } => analyse(&dir, start, end),
         Command::Bench { steps } => bench(steps),
         Command::Study(study) => run_study(study),
     };
@@ -141,6 +154,14 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn analyse(dir: &std::path::Path, start: Option<f64>, end: Option<f64>) -> Result<(), String> {
+    let folder = karman::output::run_folder::RunFolder::read(dir)?;
+    let figures = folder.analyse(start, end)?;
+    let json = serde_json::to_string_pretty(&figures).map_err(|e| e.to_string())?;
+    println!("{json}");
+    Ok(())
 }
 
 fn run(args: RunArgs) -> Result<(), String> {

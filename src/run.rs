@@ -8,7 +8,7 @@
 //! its `summary.json` with `status = "failed"` and the cause.
 
 use crate::diagnostics::mean_fields::{MeanFields, MeanSurfacePressure};
-use crate::diagnostics::spectrum::{dominant_frequency, high_frequency_ratio};
+use crate::diagnostics::wake_figures::{wake_figures, WakeSeries};
 use crate::diagnostics::window;
 use crate::output::csv::CsvWriter;
 use crate::output::summary::{StageSeconds, Summary};
@@ -400,40 +400,19 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
     let totals = sim.totals();
     let t_end = sim.time();
     let start = analysis_start(scene, t_end);
-    let u = scene.fluid.reference_velocity;
-    let d = scene
-        .cylinder
-        .as_ref()
-        .map_or(scene.fluid.reference_length, |c| c.diameter);
-    let st = |f: Option<f64>| f.map(|f| f * d / u).filter(|v| v.is_finite());
-    let has_cylinder = scene.cylinder.is_some();
-    let cd_w = window::since(&s.t, &s.cd, start);
-    let cl_w = window::since(&s.t, &s.cl, start);
-    let cd_mean = if has_cylinder {
-        window::mean(&cd_w)
-    } else {
-        None
-    };
-    let cl_amplitude = if has_cylinder {
-        window::amplitude(&cl_w)
-    } else {
-        None
-    };
-    let f_lift = if has_cylinder {
-        dominant_frequency(&s.t, &s.cl, start)
-    } else {
-        None
-    };
-    let f_probe = if s.probe_vorticity.is_empty() {
-        None
-    } else {
-        dominant_frequency(&s.t, &s.probe_vorticity, start)
-    };
-    let f_shed = f_probe.or(f_lift);
-    let noise = match (has_cylinder, f_shed) {
-        (true, Some(f)) => high_frequency_ratio(&s.t, &s.cl, start, 3.0 * f),
-        _ => None,
-    };
+    let (d, u) = scene.strouhal_scales();
+    let cylinder = scene.cylinder.is_some();
+    let figures = wake_figures(
+        WakeSeries {
+            t: &s.t,
+            cd_cl: cylinder.then_some((&s.cd[..], &s.cl[..])),
+            probe_vorticity: (!s.probe_vorticity.is_empty()).then_some(&s.probe_vorticity[..]),
+        },
+        start,
+        None,
+        d,
+        u,
+    );
     let steps = totals.steps.max(1) as f64;
     let particles_mean = if s.fluid_particles.is_empty() {
         sim.fluid_count() as f64
@@ -454,11 +433,11 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         particles_final: sim.fluid_count(),
         particle_steps_per_second: totals.fluid_particle_steps as f64 / wall_seconds.max(1e-9),
         analysis_start: start,
-        strouhal_probe: st(f_probe),
-        strouhal_lift: st(f_lift),
-        cd_mean: cd_mean.filter(|v| v.is_finite()),
-        cl_amplitude: cl_amplitude.filter(|v| v.is_finite()),
-        cl_high_frequency_ratio: noise.filter(|v| v.is_finite()),
+        strouhal_probe: figures.strouhal_probe,
+        strouhal_lift: figures.strouhal_lift,
+        cd_mean: figures.cd_mean,
+        cl_amplitude: figures.cl_amplitude,
+        cl_high_frequency_ratio: figures.cl_high_frequency_ratio,
         mean_iterations: totals.iterations as f64 / steps,
         max_density_error: totals.max_density_error,
         mean_density_error: window::mean(&s.density_error).unwrap_or(0.0),

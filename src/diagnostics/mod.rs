@@ -5,6 +5,7 @@ mod forces;
 pub mod mean_fields;
 mod probes;
 pub mod spectrum;
+pub mod wake_figures;
 pub mod window;
 
 pub use forces::{cylinder_force, on_outer_ring, Force};

@@ -4,6 +4,8 @@
 pub mod csv;
 #[cfg(feature = "cli")]
 pub mod picture;
+#[cfg(feature = "cli")]
+pub mod run_folder;
 pub mod summary;
 pub mod vtk;
 

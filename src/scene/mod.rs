@@ -579,6 +579,16 @@ impl Scene {
         ))
     }
 
+    /// The length and speed St = f L / U is made with: the cylinder's diameter (the reference
+    /// length without a cylinder) and the reference velocity.
+    pub fn strouhal_scales(&self) -> (f64, f64) {
+        let length = self
+            .cylinder
+            .as_ref()
+            .map_or(self.fluid.reference_length, |c| c.diameter);
+        (length, self.fluid.reference_velocity)
+    }
+
     /// The scene as TOML text.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a scene always serialises")

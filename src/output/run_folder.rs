@@ -1,0 +1,283 @@
+//! Reading a `karman run` output folder back: its scene (`scene.toml`), the force and probe
+//! series (`forces.csv`, `probes.csv`) and the summary's analysis window (`summary.json`), so
+//! that `karman analyse` can take the wake's figures over another window than the run's —
+//! once the transient is seen to last longer than the scene expected — without running again.
+
+use crate::diagnostics::wake_figures::{wake_figures, WakeFigures, WakeSeries};
+use crate::scene::Scene;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// A run folder's series, one sample per step.
+#[derive(Debug, Clone)]
+pub struct RunFolder {
+    pub dir: PathBuf,
+    pub scene: Scene,
+    /// The window start the run's `summary.json` used, if the folder has one.
+    pub summary_start: Option<f64>,
+    pub t: Vec<f64>,
+    pub cd: Vec<f64>,
+    pub cl: Vec<f64>,
+    /// The first probe's vorticity (`probe0_vorticity` of `probes.csv`), if the run had probes.
+    pub probe_vorticity: Option<Vec<f64>>,
+}
+
+/// The figures of one window of a run folder (printed as JSON by `karman analyse`; the keys
+/// are `summary.json`'s).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowAnalysis {
+    pub folder: String,
+    pub scene: String,
+    pub analysis_start: f64,
+    pub analysis_end: f64,
+    /// Steps in the window.
+    pub samples: usize,
+    pub strouhal_probe: Option<f64>,
+    pub strouhal_lift: Option<f64>,
+    pub cd_mean: Option<f64>,
+    pub cl_amplitude: Option<f64>,
+    pub cl_high_frequency_ratio: Option<f64>,
+}
+
+impl RunFolder {
+    /// Read the folder a `karman run` wrote.
+    pub fn read(dir: &Path) -> Result<RunFolder, String> {
+        if !dir.is_dir() {
+            return Err(format!("no run folder at {}", dir.display()));
+        }
+        let scene_path = dir.join("scene.toml");
+        if !scene_path.is_file() {
+            return Err(format!(
+                "{} is not a run folder: it has no scene.toml",
+                dir.display()
+            ));
+        }
+        let scene = Scene::from_file(&scene_path).map_err(|e| e.to_string())?;
+        let summary_start = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+            .and_then(|v| v.get("analysis_start").and_then(|s| s.as_f64()));
+        let forces = read_columns(&dir.join("forces.csv"), &["t", "cd", "cl"])?;
+        let [t, cd, cl] = <[Vec<f64>; 3]>::try_from(forces).expect("three columns asked");
+        let probes_path = dir.join("probes.csv");
+        let probe_vorticity = if scene.probes.is_empty() || !probes_path.is_file() {
+            None
+        } else {
+            let columns = read_columns(&probes_path, &["t", "probe0_vorticity"])?;
+            let [tp, w] = <[Vec<f64>; 2]>::try_from(columns).expect("two columns asked");
+            // The two files are written step by step: an interrupted run may have one row more
+            // in the first. Beyond that their times must agree.
+            let n = t.len().min(tp.len());
+            if t.len().abs_diff(tp.len()) > 1 || t[..n] != tp[..n] {
+                return Err(format!(
+                    "{} and forces.csv are not of the same steps ({} and {} rows)",
+                    probes_path.display(),
+                    tp.len(),
+                    t.len()
+                ));
+            }
+            Some(w)
+        };
+        let n = probe_vorticity
+            .as_ref()
+            .map_or(t.len(), |w| w.len().min(t.len()));
+        let mut folder = RunFolder {
+            dir: dir.to_path_buf(),
+            scene,
+            summary_start,
+            t,
+            cd,
+            cl,
+            probe_vorticity,
+        };
+        folder.t.truncate(n);
+        folder.cd.truncate(n);
+        folder.cl.truncate(n);
+        if let Some(w) = &mut folder.probe_vorticity {
+            w.truncate(n);
+        }
+        Ok(folder)
+    }
+
+    /// The wake's figures over start ≤ t ≤ end. `start` defaults to the run's own window
+    /// (`summary.json`, else the scene's `analysis.start`, else the second half), `end` to the
+    /// last step.
+    pub fn analyse(&self, start: Option<f64>, end: Option<f64>) -> Result<WindowAnalysis, String> {
+        let (Some(&first), Some(&last)) = (self.t.first(), self.t.last()) else {
+            return Err(format!("{}: forces.csv has no steps", self.dir.display()));
+        };
+        for (name, value) in [("--start", start), ("--end", end)] {
+            if value.is_some_and(|v| !v.is_finite()) {
+                return Err(format!("{name} must be a finite time"));
+            }
+        }
+        let start = start
+            .or(self.summary_start)
+            .unwrap_or_else(|| crate::run::analysis_start(&self.scene, last));
+        let end_time = end.unwrap_or(last);
+        if start >= end_time {
+            return Err(format!(
+                "the window is empty: start {start} is not before end {end_time}"
+            ));
+        }
+        let samples = self
+            .t
+            .iter()
+            .filter(|&&t| t >= start && t <= end_time)
+            .count();
+        if samples == 0 {
+            return Err(format!(
+                "no steps in [{start}, {end_time}]: the run's steps span [{first}, {last}]"
+            ));
+        }
+        let (d, u) = self.scene.strouhal_scales();
+        let cylinder = self.scene.cylinder.is_some();
+        let WakeFigures {
+            strouhal_probe,
+            strouhal_lift,
+            cd_mean,
+            cl_amplitude,
+            cl_high_frequency_ratio,
+        } = wake_figures(
+            WakeSeries {
+                t: &self.t,
+                cd_cl: cylinder.then_some((&self.cd[..], &self.cl[..])),
+                probe_vorticity: self.probe_vorticity.as_deref(),
+            },
+            start,
+            end,
+            d,
+            u,
+        );
+        Ok(WindowAnalysis {
+            folder: self.dir.display().to_string(),
+            scene: self.scene.name.clone(),
+            analysis_start: start,
+            analysis_end: end_time.min(last),
+            samples,
+            strouhal_probe,
+            strouhal_lift,
+            cd_mean,
+            cl_amplitude,
+            cl_high_frequency_ratio,
+        })
+    }
+}
+
+/// The named columns of a CSV file of numbers with a header row. A last row cut short (a run
+/// killed while writing it) is left out; any other row that is not numbers is an error.
+fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String> {
+    let at = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let text = std::fs::read_to_string(path).map_err(|e| at(&e))?;
+    let whole = text.ends_with('\n');
+    let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let header = reader.headers().map_err(|e| at(&e))?.clone();
+    let index: Vec<usize> = names
+        .iter()
+        .map(|name| {
+            header
+                .iter()
+                .position(|h| h == *name)
+                .ok_or_else(|| at(&format!("no column `{name}` in its header")))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut columns = vec![Vec::new(); names.len()];
+    let records: Vec<_> = reader.records().collect();
+    let rows = records.len();
+    for (k, record) in records.into_iter().enumerate() {
+        let last_cut_short = k + 1 == rows && !whole;
+        let parsed = record.map_err(|e| at(&e)).and_then(|r| {
+            index
+                .iter()
+                .map(|&i| {
+                    r.get(i)
+                        .and_then(|v| v.trim().parse::<f64>().ok())
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| at(&format!("row {} is not finite numbers", k + 2)))
+                })
+                .collect::<Result<Vec<f64>, String>>()
+        });
+        match parsed {
+            Ok(values) => {
+                for (column, v) in columns.iter_mut().zip(values) {
+                    column.push(v);
+                }
+            }
+            Err(_) if last_cut_short => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(columns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::{run_scene, RunConfig};
+
+    fn temp_folder(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("karman-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// Over the run's own window the folder gives the summary's figures bitwise; another
+    /// window gives its own; bad windows and folders are refused with their reason.
+    #[test]
+    fn a_run_folder_gives_back_its_summary_figures() {
+        let scene = Scene::load("re100")
+            .and_then(|s| {
+                s.with_overrides(&[
+                    "particles.spacing=0.25".into(),
+                    "domain.x_min=-3.0".into(),
+                    "domain.x_max=8.0".into(),
+                    "domain.y_min=-3.0".into(),
+                    "domain.y_max=3.0".into(),
+                    "probes=[{x=3.0,y=0.5}]".into(),
+                    "analysis.start=1.0".into(),
+                    "output.snapshots=[]".into(),
+                ])
+            })
+            .unwrap();
+        let dir = temp_folder("run-folder");
+        let cfg = RunConfig {
+            out_dir: Some(dir.clone()),
+            t_end: Some(3.0),
+            ..RunConfig::default()
+        };
+        let summary = run_scene(&scene, &cfg, &mut |_| {}).expect("the run succeeds");
+        let folder = RunFolder::read(&dir).unwrap();
+        assert_eq!(folder.t.len() as u64, summary.steps);
+        let own = folder.analyse(None, None).unwrap();
+        assert_eq!(own.analysis_start, 1.0);
+        assert!(own.cd_mean.is_some() && own.strouhal_lift.is_some());
+        assert_eq!(own.cd_mean, summary.cd_mean);
+        assert_eq!(own.cl_amplitude, summary.cl_amplitude);
+        assert_eq!(own.strouhal_probe, summary.strouhal_probe);
+        assert_eq!(own.strouhal_lift, summary.strouhal_lift);
+        assert_eq!(own.cl_high_frequency_ratio, summary.cl_high_frequency_ratio);
+        let later = folder.analyse(Some(2.0), Some(2.5)).unwrap();
+        assert_eq!(later.analysis_end, 2.5);
+        assert!(later.samples < own.samples && later.samples > 0);
+        assert_ne!(later.cd_mean, own.cd_mean);
+        let err = folder.analyse(Some(2.5), Some(2.0)).unwrap_err();
+        assert!(err.contains("empty"), "{err}");
+        let err = folder.analyse(Some(f64::NAN), None).unwrap_err();
+        assert!(err.contains("--start"), "{err}");
+        let err = folder.analyse(Some(10.0), Some(20.0)).unwrap_err();
+        assert!(err.contains("no steps"), "{err}");
+        // A run killed while writing a row leaves it cut short: the rows before it are read.
+        let forces = std::fs::read_to_string(dir.join("forces.csv")).unwrap();
+        std::fs::write(dir.join("forces.csv"), format!("{forces}3.01e0,1.2")).unwrap();
+        assert_eq!(RunFolder::read(&dir).unwrap().t.len(), folder.t.len());
+        // A bad row inside the file is an error that names it.
+        let mut lines: Vec<&str> = forces.lines().collect();
+        lines[3] = "0.03,1,2,x,3";
+        std::fs::write(dir.join("forces.csv"), lines.join("\n") + "\n").unwrap();
+        let err = RunFolder::read(&dir).map(|_| ()).unwrap_err();
+        assert!(err.contains("row 4"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+        let err = RunFolder::read(&dir).map(|_| ()).unwrap_err();
+        assert!(err.contains("no run folder"), "{err}");
+    }
+}
