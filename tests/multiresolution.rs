@@ -304,6 +304,31 @@ fn seed_4_levels_scene_has_four_levels_and_steps_stably() {
     assert_steps_stably(&mut sim, 10);
 }
 
+/// Re = 100 in the 50 × 32 D domain: about 33,300 particles for what fine ones alone would fill
+/// with 160,000, the finest at the cylinder and the coarsest in the far field, upstream and
+/// beside the wake, and a stable start through the three buffers.
+#[test]
+fn re100_unconfined_scene_is_coarse_far_away_and_steps_stably() {
+    let mut sim = start_with_count("re100-unconfined", 33_300.0);
+    let ps = sim.particles();
+    let level_at = |x: f64, y: f64| {
+        let i = (0..ps.len())
+            .filter(|&i| ps.kind[i] == Kind::Fluid)
+            .min_by(|&a, &b| {
+                let r = |i: usize| (ps.x[i] - x).hypot(ps.y[i] - y);
+                r(a).total_cmp(&r(b))
+            })
+            .unwrap();
+        ps.level[i]
+    };
+    assert_eq!(level_at(0.0, 0.6), 0);
+    assert_eq!(level_at(10.0, 0.0), 1);
+    assert_eq!(level_at(15.0, 6.0), 2);
+    assert_eq!(level_at(-15.0, 0.0), 3);
+    assert_eq!(level_at(25.0, 12.0), 3);
+    assert_steps_stably(&mut sim, 10);
+}
+
 /// The small cylinder scene with a buffer around the cylinder (≈ 2,900 particles).
 fn small_cylinder_with_buffer() -> Scene {
     small_cylinder()

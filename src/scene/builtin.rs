@@ -6,6 +6,7 @@ pub const NAMES: &[&str] = &[
     "seed-single",
     "seed-4-levels",
     "re100",
+    "re100-unconfined",
     "taylor-green",
     "poiseuille",
 ];
@@ -20,6 +21,7 @@ pub fn text(name: &str) -> Option<&'static str> {
         "seed-single" => SEED_SINGLE,
         "seed-4-levels" => SEED_4_LEVELS,
         "re100" => RE100,
+        "re100-unconfined" => RE100_UNCONFINED,
         "taylor-green" => TAYLOR_GREEN,
         "poiseuille" => POISEUILLE,
         _ => return None,
@@ -220,6 +222,94 @@ vorticity_range = 3.0
 
 [analysis]
 start = 40.0
+"#;
+
+const RE100_UNCONFINED: &str = r#"# Cylinder at Re = 100 in a domain of low blockage, made affordable by nested buffers:
+# 50 x 32 D (blockage 1/32), inflow 20 D upstream, outflow 30 D downstream, periodic in y.
+# Particles of diameter 0.1 (10 per diameter) near the cylinder, then 0.1414, 0.2 and 0.2828
+# outwards; the three buffers' outer outlines are x in [-3, 7] x [-3, 3], [-6, 12] x [-5, 5]
+# and [-10, 20] x [-8, 8], each 1 D wide with corners rounded with radius 1. About 33,300
+# particles, where the fine particles alone would take 160,000. The kick of `re100` reaches
+# the cylinder after the 20 D from the inflow, so the street is developed by t = 70 (not 35):
+# the figures are taken over t in [80, 120]. See docs/validation.md.
+name = "re100-unconfined"
+
+[fluid]
+re = 100.0
+
+[domain]
+x_min = -20.0
+x_max = 30.0
+y_min = -16.0
+y_max = 16.0
+x_boundary = "inflow-outflow"
+y_boundary = "periodic"
+
+[particles]
+spacing = 0.1
+h_factor = 1.3
+
+[cylinder]
+center = [0.0, 0.0]
+diameter = 1.0
+wall_layers = 3
+
+[inflow]
+u = 1.0
+ramp_time = 1.0
+
+[inflow.kick]
+v = 0.2
+start = 5.0
+duration = 2.0
+
+[initial]
+velocity = "rest"
+
+[time]
+dt_max = 0.01
+t_end = 120.0
+cfl = 0.25
+
+[solver]
+iterations = 10
+shifting = 2.0
+
+[[probes]]
+x = 10.0
+y = 0.0
+
+[output]
+vtk_interval = 5.0
+snapshots = [100.0]
+vorticity_range = 3.0
+
+[analysis]
+start = 80.0
+
+[[buffers]]
+x_min = -3.0
+x_max = 7.0
+y_min = -3.0
+y_max = 3.0
+width = 1.0
+corner_radius = 1.0
+
+[[buffers]]
+x_min = -6.0
+x_max = 12.0
+y_min = -5.0
+y_max = 5.0
+width = 1.0
+corner_radius = 1.0
+
+[[buffers]]
+x_min = -10.0
+x_max = 20.0
+y_min = -8.0
+y_max = 8.0
+width = 1.0
+corner_radius = 1.0
 "#;
 
 const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:
