@@ -165,7 +165,8 @@ const RE100: &str = r#"# Cylinder at Re = 100 for validation against the publish
 # mean Cd by about half of its +16 %; within 10 % of 1.33 (measured 1.41-1.44) it takes
 # 24 D height and the inflow 12 D upstream: --set domain.y_min=-12 --set domain.y_max=12
 # --set domain.x_min=-12 (--set particles.spacing=0.1414 halves the cost for about the same drag),
-# with --t-end 100 --set analysis.start=60. See docs/validation.md.
+# with --t-end 100 --set analysis.start=60; or `re100-unconfined`, 50 x 32 D through nested
+# buffers at a fifth of the fine particles (mean Cd 1.44). See docs/validation.md.
 name = "re100"
 
 [fluid]
