@@ -8,7 +8,7 @@
 //! its `summary.json` with `status = "failed"` and the cause.
 
 use crate::diagnostics::mean_fields::{MeanFields, MeanSurfacePressure};
-use crate::diagnostics::wake_figures::{wake_figures, WakeSeries};
+use crate::diagnostics::wake_figures::scene_wake_figures;
 use crate::diagnostics::window;
 use crate::output::csv::CsvWriter;
 use crate::output::summary::{StageSeconds, Summary};
@@ -400,18 +400,13 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
     let totals = sim.totals();
     let t_end = sim.time();
     let start = analysis_start(scene, t_end);
-    let (d, u) = scene.strouhal_scales();
-    let cylinder = scene.cylinder.is_some();
-    let figures = wake_figures(
-        WakeSeries {
-            t: &s.t,
-            cd_cl: cylinder.then_some((&s.cd[..], &s.cl[..])),
-            probe_vorticity: (!s.probe_vorticity.is_empty()).then_some(&s.probe_vorticity[..]),
-        },
+    let figures = scene_wake_figures(
+        scene,
+        &s.t,
+        (&s.cd, &s.cl),
+        (!s.probe_vorticity.is_empty()).then_some(&s.probe_vorticity[..]),
         start,
         None,
-        d,
-        u,
     );
     let steps = totals.steps.max(1) as f64;
     let particles_mean = if s.fluid_particles.is_empty() {

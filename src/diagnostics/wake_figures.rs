@@ -5,6 +5,7 @@
 
 use super::spectrum::{dominant_frequency, high_frequency_ratio};
 use super::window;
+use crate::scene::Scene;
 
 /// The time series a window's figures are taken from, one sample per step.
 #[derive(Debug, Clone, Copy)]
@@ -55,6 +56,25 @@ pub fn wake_figures(s: WakeSeries, start: f64, end: Option<f64>, d: f64, u: f64)
             finite(f_shed.and_then(|f| high_frequency_ratio(t, cl, start, 3.0 * f)));
     }
     figures
+}
+
+/// The figures of a run of `scene` from its series (`cd`, `cl` are ignored for a scene without
+/// a cylinder), over `start ≤ t` (and `t ≤ end` when given), in the scene's own scales.
+pub fn scene_wake_figures(
+    scene: &Scene,
+    t: &[f64],
+    (cd, cl): (&[f64], &[f64]),
+    probe_vorticity: Option<&[f64]>,
+    start: f64,
+    end: Option<f64>,
+) -> WakeFigures {
+    let (d, u) = scene.strouhal_scales();
+    let series = WakeSeries {
+        t,
+        cd_cl: scene.cylinder.is_some().then_some((cd, cl)),
+        probe_vorticity,
+    };
+    wake_figures(series, start, end, d, u)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! that `karman analyse` can take the wake's figures over another window than the run's —
 //! once the transient is seen to last longer than the scene expected — without running again.
 
-use crate::diagnostics::wake_figures::{wake_figures, WakeFigures, WakeSeries};
+use crate::diagnostics::wake_figures::{scene_wake_figures, WakeFigures};
 use crate::scene::Scene;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -130,24 +130,19 @@ impl RunFolder {
                 "no steps in [{start}, {end_time}]: the run's steps span [{first}, {last}]"
             ));
         }
-        let (d, u) = self.scene.strouhal_scales();
-        let cylinder = self.scene.cylinder.is_some();
         let WakeFigures {
             strouhal_probe,
             strouhal_lift,
             cd_mean,
             cl_amplitude,
             cl_high_frequency_ratio,
-        } = wake_figures(
-            WakeSeries {
-                t: &self.t,
-                cd_cl: cylinder.then_some((&self.cd[..], &self.cl[..])),
-                probe_vorticity: self.probe_vorticity.as_deref(),
-            },
+        } = scene_wake_figures(
+            &self.scene,
+            &self.t,
+            (&self.cd, &self.cl),
+            self.probe_vorticity.as_deref(),
             start,
             end,
-            d,
-            u,
         );
         Ok(WindowAnalysis {
             folder: self.dir.display().to_string(),

@@ -159,24 +159,35 @@ corner_radius = 1.0
 "#
 );
 
-const RE100: &str = r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
-# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12), 10 particles per
-# diameter, inflow 6 D upstream, outflow 18 D downstream, periodic in y. The domain raises
-# mean Cd by about half of its +16 %; within 10 % of 1.33 (measured 1.41-1.44) it takes
-# 24 D height and the inflow 12 D upstream: --set domain.y_min=-12 --set domain.y_max=12
-# --set domain.x_min=-12 (--set particles.spacing=0.1414 halves the cost for about the same drag),
-# with --t-end 100 --set analysis.start=60; or `re100-unconfined`, 50 x 32 D through nested
-# buffers at a fifth of the fine particles (mean Cd 1.44). See docs/validation.md.
-name = "re100"
-
+/// Everything the Re = 100 cases share: the scene below the name, without regions, with the
+/// domain's extent, the end time, the snapshot time and the analysis window's start (string
+/// literals).
+macro_rules! re100_case {
+    (
+        x: [$x_min:literal, $x_max:literal],
+        y: [$y_min:literal, $y_max:literal],
+        t_end: $t_end:literal,
+        snapshot: $snapshot:literal,
+        analysis_start: $analysis_start:literal $(,)?
+    ) => {
+        concat!(
+            r#"
 [fluid]
 re = 100.0
 
 [domain]
-x_min = -6.0
-x_max = 18.0
-y_min = -6.0
-y_max = 6.0
+x_min = "#,
+            $x_min,
+            r#"
+x_max = "#,
+            $x_max,
+            r#"
+y_min = "#,
+            $y_min,
+            r#"
+y_max = "#,
+            $y_max,
+            r#"
 x_boundary = "inflow-outflow"
 y_boundary = "periodic"
 
@@ -205,7 +216,9 @@ velocity = "rest"
 
 [time]
 dt_max = 0.01
-t_end = 80.0
+t_end = "#,
+            $t_end,
+            r#"
 cfl = 0.25
 
 [solver]
@@ -218,14 +231,42 @@ y = 0.0
 
 [output]
 vtk_interval = 5.0
-snapshots = [50.0]
+snapshots = ["#,
+            $snapshot,
+            r#"]
 vorticity_range = 3.0
 
 [analysis]
-start = 40.0
-"#;
+start = "#,
+            $analysis_start,
+            r#"
+"#
+        )
+    };
+}
 
-const RE100_UNCONFINED: &str = r#"# Cylinder at Re = 100 in a domain of low blockage, made affordable by nested buffers:
+const RE100: &str = concat!(
+    r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
+# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12), 10 particles per
+# diameter, inflow 6 D upstream, outflow 18 D downstream, periodic in y. The domain raises
+# mean Cd by about half of its +16 %; within 10 % of 1.33 (measured 1.41-1.44) it takes
+# 24 D height and the inflow 12 D upstream: --set domain.y_min=-12 --set domain.y_max=12
+# --set domain.x_min=-12 (--set particles.spacing=0.1414 halves the cost for about the same drag),
+# with --t-end 100 --set analysis.start=60; or `re100-unconfined`, 50 x 32 D through nested
+# buffers at a fifth of the fine particles (mean Cd 1.44). See docs/validation.md.
+name = "re100"
+"#,
+    re100_case!(
+        x: ["-6.0", "18.0"],
+        y: ["-6.0", "6.0"],
+        t_end: "80.0",
+        snapshot: "50.0",
+        analysis_start: "40.0",
+    )
+);
+
+const RE100_UNCONFINED: &str = concat!(
+    r#"# Cylinder at Re = 100 in a domain of low blockage, made affordable by nested buffers:
 # 50 x 32 D (blockage 1/32), inflow 20 D upstream, outflow 30 D downstream, periodic in y.
 # Particles of diameter 0.1 (10 per diameter) near the cylinder, then 0.1414, 0.2 and 0.2828
 # outwards; the three buffers' outer outlines are x in [-3, 7] x [-3, 3], [-6, 12] x [-5, 5]
@@ -234,60 +275,15 @@ const RE100_UNCONFINED: &str = r#"# Cylinder at Re = 100 in a domain of low bloc
 # the cylinder after the 20 D from the inflow, so the street is developed by t = 70 (not 35):
 # the figures are taken over t in [80, 120]. See docs/validation.md.
 name = "re100-unconfined"
-
-[fluid]
-re = 100.0
-
-[domain]
-x_min = -20.0
-x_max = 30.0
-y_min = -16.0
-y_max = 16.0
-x_boundary = "inflow-outflow"
-y_boundary = "periodic"
-
-[particles]
-spacing = 0.1
-h_factor = 1.3
-
-[cylinder]
-center = [0.0, 0.0]
-diameter = 1.0
-wall_layers = 3
-
-[inflow]
-u = 1.0
-ramp_time = 1.0
-
-[inflow.kick]
-v = 0.2
-start = 5.0
-duration = 2.0
-
-[initial]
-velocity = "rest"
-
-[time]
-dt_max = 0.01
-t_end = 120.0
-cfl = 0.25
-
-[solver]
-iterations = 10
-shifting = 2.0
-
-[[probes]]
-x = 10.0
-y = 0.0
-
-[output]
-vtk_interval = 5.0
-snapshots = [100.0]
-vorticity_range = 3.0
-
-[analysis]
-start = 80.0
-
+"#,
+    re100_case!(
+        x: ["-20.0", "30.0"],
+        y: ["-16.0", "16.0"],
+        t_end: "120.0",
+        snapshot: "100.0",
+        analysis_start: "80.0",
+    ),
+    r#"
 [[buffers]]
 x_min = -3.0
 x_max = 7.0
@@ -311,7 +307,8 @@ y_min = -8.0
 y_max = 8.0
 width = 1.0
 corner_radius = 1.0
-"#;
+"#
+);
 
 const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:
 # u = -e^{bt} cos(2 pi x) sin(2 pi y), v = e^{bt} sin(2 pi x) cos(2 pi y), b = -8 pi^2 / Re;
