@@ -639,8 +639,9 @@ pub unsafe extern "C" fn karman_state_free(state: *mut KarmanState) {
 }
 
 /// The tag names the layout of `State`: a state of an older layout is refused, not misread
-/// (S2: without the unused largest acceleration of S1).
-const STATE_MAGIC: &[u8; 8] = b"KARMANS2";
+/// (S2: without the unused largest acceleration of S1; S3: with the buffers' count of absorbed
+/// strays).
+const STATE_MAGIC: &[u8; 8] = b"KARMANS3";
 
 /// Bytes of a state: a magic tag then bincode.
 pub(crate) fn state_to_bytes<T: serde::Serialize>(value: &T) -> Vec<u8> {

@@ -101,6 +101,50 @@ fn uniform_stream_stays_uniform_through_a_buffer() {
     assert_mass_books(&sim);
 }
 
+/// A fine particle found one coarse kernel support beyond its buffer, with no fine particle
+/// near to pair with, is absorbed by its coarse neighbours in the next step: counted, the
+/// particle gone, the mass books exact, the stream still uniform.
+#[test]
+fn a_stray_beyond_its_buffer_is_absorbed_by_its_coarse_neighbours() {
+    let scene = stream_through_buffer("");
+    let mut sim = Simulation::new(&scene).unwrap();
+    for _ in 0..5 {
+        sim.step().unwrap();
+    }
+    // A coarse particle 0.8 downstream of the buffer (x_max = 2.5; one coarse support is
+    // 2 · 1.3 · 0.1414 = 0.37) made a fine one: a stray as a fine particle that left the
+    // buffer unpaired would be, with the coarse particle's mass so the books still hold.
+    let ps = sim.particles_mut();
+    let i = (0..ps.len())
+        .filter(|&i| ps.kind[i] == Kind::Fluid && ps.pair[i] == 0)
+        .min_by(|&a, &b| {
+            let r = |i: usize| (ps.x[i] - 3.3).hypot(ps.y[i]);
+            r(a).total_cmp(&r(b))
+        })
+        .unwrap();
+    assert_eq!(ps.level[i], 1);
+    ps.level[i] = 0;
+    ps.diameter[i] = 0.1;
+    ps.h[i] = 0.13;
+    let before = sim.totals().buffers;
+    sim.step().unwrap();
+    let after = sim.totals().buffers;
+    assert_eq!(
+        after.absorbed_strays - before.absorbed_strays,
+        1,
+        "{after:?}"
+    );
+    let ps = sim.particles();
+    let strays_left = (0..ps.len())
+        .filter(|&i| ps.kind[i] == Kind::Fluid && ps.level[i] == 0 && ps.x[i] > 2.8)
+        .count();
+    assert_eq!(strays_left, 0);
+    // The stray's mass went to its receivers: the books (initial + in − out = now) hold.
+    assert_mass_books(&sim);
+    let (max, _) = deviation_from_stream(&sim);
+    assert!(max < 0.1, "velocity deviation {max}");
+}
+
 /// Lamb–Oseen vortex (Γ = 1, core radius 0.3) at (−3.3, 0), carried by the stream; 1.7 D from
 /// the inlet, whose uniform velocity would otherwise cut into its far field.
 fn add_vortex(sim: &mut Simulation) {

@@ -16,7 +16,10 @@
 //!   greedily, nearest first (ties by index): deterministic and local;
 //! * a fine particle that finds no partner stays a free fine particle and keeps looking every
 //!   step; if it crosses into the coarse region unpaired it is a "stray" (counted), still looked
-//!   after by the matching rule, with the search radius widened to one kernel support;
+//!   after by the matching rule, with the search radius widened to one kernel support; a stray
+//!   one coarse kernel support beyond its buffer, where no particle of its level is left, is
+//!   absorbed by its free coarser neighbours, which share its mass and momentum by kernel
+//!   weight (counted);
 //! * a pair has no "drift apart": its members' positions are set from the pair's centre,
 //!   orientation and ε every step. A pair whose flow turns round goes back the way it came: a
 //!   split pair that returns to the coarse side merges again, a merge pair that returns to the
@@ -59,6 +62,9 @@ pub struct BufferTotals {
     pub max_strays: u64,
     /// Pair members found without their partner and made free.
     pub orphans: u64,
+    /// Strays one coarse kernel support beyond their buffer, absorbed by their coarser
+    /// neighbours (mass and momentum shared out by kernel weight).
+    pub absorbed_strays: u64,
 }
 
 impl BufferTotals {

@@ -168,6 +168,29 @@ fn make_free(ps: &mut Particles, i: usize, d: f64, h_factor: f64) {
     ps.h[i] = h_factor * d;
 }
 
+/// Stray `i` absorbed by coarser neighbours `receivers` (index, kernel weight W_ij > 0): each
+/// takes the share W_ij / Σ W of its mass (the last one the remainder, so the shares add up to
+/// the stray's mass) and of its momentum, so that mass is conserved to round-off in the sums
+/// and linear momentum to round-off. The receivers keep their diameters; the caller removes
+/// `i`.
+fn absorb(ps: &mut Particles, i: usize, receivers: &[(usize, f64)]) {
+    let total: f64 = receivers.iter().map(|&(_, w)| w).sum();
+    let (m, vx, vy) = (ps.mass[i], ps.vx[i], ps.vy[i]);
+    let mut given = 0.0;
+    for (n, &(j, w)) in receivers.iter().enumerate() {
+        let share = if n + 1 == receivers.len() {
+            m - given
+        } else {
+            m * w / total
+        };
+        given += share;
+        let mj = ps.mass[j] + share;
+        ps.vx[j] = (ps.mass[j] * ps.vx[j] + share * vx) / mj;
+        ps.vy[j] = (ps.mass[j] * ps.vy[j] + share * vy) / mj;
+        ps.mass[j] = mj;
+    }
+}
+
 /// What one pass of [`exchange`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BufferExchange {
@@ -175,6 +198,7 @@ pub struct BufferExchange {
     pub released: usize,
     pub paired: usize,
     pub merges: usize,
+    pub absorbed: usize,
 }
 
 /// The particles' geometry and rules that split and merge need.
@@ -332,9 +356,44 @@ pub fn exchange(
         pairs = merged;
     }
 
-    // 3. Pairs at the fine side are released, pairs at the coarse side merge; others take the
-    //    diameter of their depth.
+    // 3. A stray one coarse kernel support beyond its buffer's coarse side, where no particle
+    //    of its level is left to pair with, is absorbed by its free coarser neighbours: alone
+    //    among particles of two or more times its mass it would carry a density error of
+    //    0.3 and more, and push its neighbours about (docs/multiresolution.md).
     let mut keep = vec![true; n];
+    let mut receivers: Vec<(usize, f64)> = Vec::new();
+    for i in 0..n {
+        if !free_fluid(ps, i) {
+            continue;
+        }
+        let Some((k, eps)) = depth_in_own_buffer(ps, i) else {
+            continue;
+        };
+        let b = &buffers[k];
+        if eps > -2.0 * ctx.h_factor * b.coarse_diameter {
+            continue;
+        }
+        receivers.clear();
+        receivers.extend(
+            step_pairs
+                .of(i)
+                .iter()
+                .map(|q| (q.j as usize, q.w()))
+                .filter(|&(j, w)| {
+                    j != i && keep[j] && w > 0.0 && free_fluid(ps, j) && ps.level[j] as usize > k
+                }),
+        );
+        if receivers.is_empty() {
+            continue;
+        }
+        absorb(ps, i, &receivers);
+        keep[i] = false;
+        totals.absorbed_strays += 1;
+        ex.absorbed += 1;
+    }
+
+    // 4. Pairs at the fine side are released, pairs at the coarse side merge; others take the
+    //    diameter of their depth.
     for [a, c] in pairs {
         let (a, c) = (a as usize, c as usize);
         let k = ps.level[a] as usize;
@@ -370,7 +429,7 @@ pub fn exchange(
         }
     }
 
-    // 4. Free coarse particles that entered a buffer split.
+    // 5. Free coarse particles that entered a buffer split.
     for i in 0..n {
         if !keep[i] || !free_fluid(ps, i) || ps.level[i] == 0 {
             continue;
@@ -415,6 +474,45 @@ mod tests {
             width: 1.0,
             fine_diameter: 0.1,
             coarse_diameter: 0.1 * std::f64::consts::SQRT_2,
+        }
+    }
+
+    /// A stray's mass and momentum go to its receivers by kernel weight: the totals kept to
+    /// round-off, the shares in proportion, the receivers' sizes unchanged.
+    #[test]
+    fn an_absorbed_stray_gives_its_mass_and_momentum_to_its_receivers() {
+        let particle = |mass: f64, vx: f64, vy: f64, level: u8| Particle {
+            kind: Kind::Fluid,
+            mass,
+            vx,
+            vy,
+            diameter: 0.1 * 2f64.sqrt().powi(level as i32),
+            level,
+            ..Default::default()
+        };
+        let mut ps = Particles::default();
+        ps.push(particle(0.0025, 0.3, 0.9, 0));
+        for (m, vx, vy) in [(0.01, 1.0, 0.0), (0.0102, 0.9, -0.1), (0.0099, 1.1, 0.05)] {
+            ps.push(particle(m, vx, vy, 2));
+        }
+        let weights = [(1, 3.0), (2, 1.0), (3, 0.5)];
+        let sum = |f: &dyn Fn(usize) -> f64| (0..ps.len()).map(f).sum::<f64>();
+        let mass = sum(&|i| ps.mass[i]);
+        let px = sum(&|i| ps.mass[i] * ps.vx[i]);
+        let py = sum(&|i| ps.mass[i] * ps.vy[i]);
+        let before = ps.mass.clone();
+        absorb(&mut ps, 0, &weights);
+        let after = |f: &dyn Fn(usize) -> f64| (1..ps.len()).map(f).sum::<f64>();
+        assert!((after(&|i| ps.mass[i]) - mass).abs() <= 1e-16 * mass);
+        assert!((after(&|i| ps.mass[i] * ps.vx[i]) - px).abs() <= 1e-15 * px.abs());
+        assert!((after(&|i| ps.mass[i] * ps.vy[i]) - py).abs() <= 1e-15);
+        for (j, w) in weights {
+            let share = ps.mass[j] - before[j];
+            assert!(
+                (share - 0.0025 * w / 4.5).abs() < 1e-15,
+                "share of {j}: {share}"
+            );
+            assert_eq!(ps.level[j], 2);
         }
     }
 
