@@ -373,6 +373,35 @@ fn re100_unconfined_scene_is_coarse_far_away_and_steps_stably() {
     assert_steps_stably(&mut sim, 10);
 }
 
+/// The near-wall refinements of `re100-unconfined` in `examples/scenes` (docs/validation.md)
+/// are that scene with finer particles at the cylinder and buffers added inside its three:
+/// the far field the same to the last value, so the runs differ only near the wall.
+#[test]
+fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
+    let base = Scene::load("re100-unconfined").unwrap();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
+    for (file, spacing, added) in [
+        ("re100-unconfined-wall14.toml", 0.0707107, 1),
+        ("re100-unconfined-wall20.toml", 0.05, 2),
+    ] {
+        let scene = Scene::from_file(&dir.join(file)).unwrap();
+        assert_eq!(scene.particles.spacing, spacing, "{file}");
+        assert_eq!(scene.buffers[added..], base.buffers[..], "{file}");
+        assert!(
+            (scene.outer_diameter() - base.outer_diameter()).abs() < 1e-6,
+            "{file}"
+        );
+        let mut same = scene.clone();
+        same.name = base.name.clone();
+        same.particles.spacing = base.particles.spacing;
+        same.buffers.drain(..added);
+        assert_eq!(
+            same, base,
+            "{file}: differs from re100-unconfined beyond its inner levels"
+        );
+    }
+}
+
 /// The small cylinder scene with a buffer around the cylinder (≈ 2,900 particles).
 fn small_cylinder_with_buffer() -> Scene {
     small_cylinder()
