@@ -248,6 +248,8 @@ pub fn exchange(
     // The pairs made here, in the order of their ids.
     let mut new_pairs: Vec<[u32; 2]> = Vec::new();
     let mut strays = 0u64;
+    // Strays one coarse kernel support beyond their buffer: absorbed in step 3 if still free.
+    let mut far_strays: Vec<(usize, usize)> = Vec::new();
     for i in 0..n {
         if !free_fluid(ps, i) {
             continue;
@@ -261,6 +263,9 @@ pub fn exchange(
         }
         if eps <= 0.0 {
             strays += 1;
+            if eps <= -2.0 * ctx.h_factor * b.coarse_diameter {
+                far_strays.push((i, k));
+            }
         } else {
             totals.waiting_steps += 1;
         }
@@ -362,15 +367,9 @@ pub fn exchange(
     //    0.3 and more, and push its neighbours about (docs/multiresolution.md).
     let mut keep = vec![true; n];
     let mut receivers: Vec<(usize, f64)> = Vec::new();
-    for i in 0..n {
+    for &(i, k) in &far_strays {
+        // Matched in step 2 after all: it merges instead.
         if !free_fluid(ps, i) {
-            continue;
-        }
-        let Some((k, eps)) = depth_in_own_buffer(ps, i) else {
-            continue;
-        };
-        let b = &buffers[k];
-        if eps > -2.0 * ctx.h_factor * b.coarse_diameter {
             continue;
         }
         receivers.clear();
