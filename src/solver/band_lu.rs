@@ -38,15 +38,30 @@ impl BandLu {
     /// are zero, reusing this one's memory. False if a pivot is zero or not finite.
     pub fn factorise(&mut self, dense: &[f64], n: usize, b: usize) -> bool {
         let w = 2 * b + 1;
+        let band = self.storage(n, b);
+        for r in 0..n {
+            for c in r.saturating_sub(b)..(r + b + 1).min(n) {
+                band[r * w + c + b - r] = dense[r * n + c];
+            }
+        }
+        self.factorise_in_place()
+    }
+
+    /// Zeroed band storage of an n × n matrix of half-width b, to be filled and then
+    /// factorised by [`Self::factorise_in_place`]: row r's column c at `r * (2b + 1) + c + b − r`.
+    pub fn storage(&mut self, n: usize, b: usize) -> &mut [f64] {
         self.n = n;
         self.b = b;
         self.a.clear();
-        self.a.resize(n * w, 0.0);
-        for r in 0..n {
-            for c in r.saturating_sub(b)..(r + b + 1).min(n) {
-                self.a[r * w + c + b - r] = dense[r * n + c];
-            }
-        }
+        self.a.resize(n * (2 * b + 1), 0.0);
+        &mut self.a
+    }
+
+    /// Factorise the matrix in [`Self::storage`] in place. False if a pivot is zero or not
+    /// finite.
+    pub fn factorise_in_place(&mut self) -> bool {
+        let (n, b) = (self.n, self.b);
+        let w = 2 * b + 1;
         let a = &mut self.a;
         for k in 0..n {
             let pivot = a[k * w + b];
@@ -66,6 +81,12 @@ impl BandLu {
             }
         }
         true
+    }
+
+    /// The half-width of the factorised matrix.
+    #[cfg(test)]
+    pub fn half_width_used(&self) -> usize {
+        self.b
     }
 
     /// Solve A x = rhs in place.

@@ -1,5 +1,5 @@
 //! Two-level preconditioner for the pressure system: particles are aggregated into coarse
-//! cells (about twelve particle spacings wide), the pressure operator is summed over the cells
+//! cells (about twelve of the finest spacings wide, at most about a thousand cells), the pressure operator is summed over the cells
 //! (Galerkin with piecewise-constant aggregation) and the small coarse system is solved
 //! directly. The point (Jacobi) part handles short pressure waves; the coarse part the long
 //! ones — the inflow-to-outflow pressure drop, the potential-flow pressure of an impulsive
@@ -12,6 +12,9 @@ use crate::geometry::{GridBounds, Periodicity};
 use crate::particles::{Kind, Particles};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+
+/// At most this many coarse cells along an axis.
+const MAX_CELLS_PER_AXIS: usize = 128;
 
 /// Coarse cells and the factorised coarse operator.
 #[derive(Debug, Clone, Default)]
@@ -27,7 +30,12 @@ pub struct CoarseLevel {
     /// The fluid particles of coarse cell c, in index order: `members[member_start[c]..member_start[c + 1]]`.
     member_start: Vec<usize>,
     members: Vec<u32>,
-    /// The coarse operator's rows before factorisation (scratch).
+    /// A bound on the coarse operator's half-width from the cells' geometry (`aggregate`):
+    /// `Some` where the operator is assembled straight into band storage, `None` where the
+    /// long axis is periodic (its wrap couples the first cells to the last) or the band would
+    /// be most of the matrix, and the operator is assembled densely.
+    band: Option<usize>,
+    /// The coarse operator's dense rows before factorisation (scratch of the dense path).
     rows: Vec<f64>,
     factors: Factors,
 }
@@ -43,11 +51,20 @@ enum Factors {
 }
 
 impl CoarseLevel {
-    /// Aggregate the fluid particles into cells of about `size`.
-    pub fn aggregate(&mut self, ps: &Particles, bounds: GridBounds, per: Periodicity, size: f64) {
+    /// Aggregate the fluid particles into cells of about `size`; `reach` is the longest pair
+    /// distance (the widest kernel support), which bounds how many cells apart two coupled
+    /// particles can sit.
+    pub fn aggregate(
+        &mut self,
+        ps: &Particles,
+        bounds: GridBounds,
+        per: Periodicity,
+        size: f64,
+        reach: f64,
+    ) {
         let (lx, ly) = (bounds.x_max - bounds.x_min, bounds.y_max - bounds.y_min);
-        let nx = ((lx / size).round() as usize).clamp(1, 64);
-        let ny = ((ly / size).round() as usize).clamp(1, 64);
+        let nx = ((lx / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
+        let ny = ((ly / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
         self.nx = nx;
         self.ny = ny;
         self.x0 = bounds.x_min;
@@ -73,6 +90,23 @@ impl CoarseLevel {
                     cy * nx + cx
                 }
             }));
+        // Cells are numbered along the longer axis, `across` to a column: a particle couples
+        // only to particles within `reach`, at most `steps_along` columns and `steps_across`
+        // cells of a column away (or, on a periodic short axis, across its wrap, which stays
+        // within the same columns), so within a band of this half-width.
+        let (along, across, cell_along, cell_across, period_along, period_across) = if nx >= ny {
+            (nx, ny, self.w, self.h, per.period_x, per.period_y)
+        } else {
+            (ny, nx, self.h, self.w, per.period_y, per.period_x)
+        };
+        let steps_along = (reach / cell_along).ceil() as usize;
+        let steps_across = if period_across > 0.0 {
+            across - 1
+        } else {
+            ((reach / cell_across).ceil() as usize).min(across - 1)
+        };
+        let half_width = steps_along * across + steps_across;
+        self.band = (period_along == 0.0 && 4 * half_width <= along * across).then_some(half_width);
         // Counting sort of the particles by cell.
         let nc = nx * ny;
         self.member_start.clear();
@@ -100,59 +134,98 @@ impl CoarseLevel {
     /// what it takes off it, and is skipped. Done every step, so that a step depends on the
     /// state alone (bitwise replay).
     pub fn factorise(&mut self, ps: &Particles, operator: &SparseOperator, closed: bool) {
+        let mut lu = match std::mem::take(&mut self.factors) {
+            Factors::Band(lu) => lu,
+            _ => BandLu::default(),
+        };
+        if let Some(b) = self.band {
+            if self.assemble_band(ps, operator, closed, &mut lu, b) && lu.factorise_in_place() {
+                self.factors = Factors::Band(lu);
+                return;
+            }
+        }
+        // Dense: a periodic long axis, or a band the geometry's bound did not hold or whose
+        // elimination without pivoting met a zero pivot.
         let nc = self.nx * self.ny;
-        // Row-major, kept between steps.
         let mut rows = std::mem::take(&mut self.rows);
         rows.clear();
         rows.resize(nc * nc, 0.0);
         rows.par_chunks_mut(nc.max(1))
             .enumerate()
             .for_each(|(ci, row)| {
-                for &i in &self.members[self.member_start[ci]..self.member_start[ci + 1]] {
-                    let (cols, vals) = operator.row(i as usize);
-                    for (&j, &k) in cols.iter().zip(vals) {
-                        let (j, k) = (j as usize, k as f64);
-                        match ps.kind[j] {
-                            Kind::Fluid => {
-                                let cj = self.cell_of[j];
-                                if cj != ci {
-                                    row[ci] += k;
-                                    row[cj] -= k;
-                                }
-                            }
-                            // Dirichlet (p = 0) neighbours add to the diagonal only.
-                            Kind::Outlet => row[ci] += k,
-                            // Neumann neighbours follow the fluid: no coupling to first order.
-                            Kind::Wall | Kind::Inlet => {}
-                        }
-                    }
-                }
+                self.couplings(ps, operator, ci, |cj, k| row[cj] += k);
             });
-        let scale = (0..nc)
-            .map(|c| rows[c * nc + c].abs())
-            .fold(0.0, f64::max)
-            .max(1e-300);
-        for c in 0..nc {
-            let diagonal = &mut rows[c * nc + c];
-            if *diagonal == 0.0 {
-                // A cell without fluid (or whose fluid has no outside coupling): keep the
-                // system regular.
-                *diagonal = scale;
-            } else if closed {
-                *diagonal *= 1.0 + 1e-6;
-            }
-        }
+        regularise(&mut rows, nc, nc + 1, 0, closed);
         let band = BandLu::half_width(&rows, nc);
-        let mut lu = match std::mem::take(&mut self.factors) {
-            Factors::Band(lu) => lu,
-            _ => BandLu::default(),
-        };
         self.factors = if 4 * band <= nc && lu.factorise(&rows, nc, band) {
             Factors::Band(lu)
         } else {
             Factors::Dense(DMatrix::from_row_slice(nc, nc, &rows).lu())
         };
         self.rows = rows;
+    }
+
+    /// The coarse operator straight into `lu`'s band storage of half-width `b`, without the
+    /// dense n × n matrix (8 MB a step at a thousand cells). False if a coupling fell outside
+    /// the band.
+    fn assemble_band(
+        &self,
+        ps: &Particles,
+        operator: &SparseOperator,
+        closed: bool,
+        lu: &mut BandLu,
+        b: usize,
+    ) -> bool {
+        let nc = self.nx * self.ny;
+        let w = 2 * b + 1;
+        let band = lu.storage(nc, b);
+        let inside = band
+            .par_chunks_mut(w)
+            .enumerate()
+            .map(|(ci, row)| {
+                let mut inside = true;
+                self.couplings(ps, operator, ci, |cj, k| match (cj + b).checked_sub(ci) {
+                    Some(at) if at < w => row[at] += k,
+                    _ => inside = false,
+                });
+                inside
+            })
+            .reduce(|| true, |a, b| a && b);
+        regularise(band, nc, w, b, closed);
+        inside
+    }
+
+    /// Coarse row `ci` of the Galerkin operator, `add(cj, k)` for each of its terms in a fixed
+    /// order (its cell's particles in index order, each one's operator row in order): the sums
+    /// do not depend on the thread count. A pair within one cell adds to the diagonal what it
+    /// takes off it, and is skipped.
+    #[inline(always)]
+    fn couplings(
+        &self,
+        ps: &Particles,
+        operator: &SparseOperator,
+        ci: usize,
+        mut add: impl FnMut(usize, f64),
+    ) {
+        for &i in &self.members[self.member_start[ci]..self.member_start[ci + 1]] {
+            let (cols, vals) = operator.row(i as usize);
+            for (&j, &k) in cols.iter().zip(vals) {
+                let (j, k) = (j as usize, k as f64);
+                match ps.kind[j] {
+                    Kind::Fluid => {
+                        let cj = self.cell_of[j];
+                        if cj != ci {
+                            add(ci, k);
+                            add(cj, -k);
+                        }
+                    }
+                    // Dirichlet (p = 0) neighbours add to the diagonal only.
+                    Kind::Outlet => add(ci, k),
+                    // Neumann neighbours follow the fluid: no coupling to first order.
+                    Kind::Wall | Kind::Inlet => {}
+                }
+            }
+        }
     }
 
     /// The coarse correction A_c⁻¹ Pᵀ r, one value per cell (None before the first
@@ -195,5 +268,61 @@ impl CoarseLevel {
             c if correction[c].is_finite() => correction[c],
             _ => 0.0,
         }
+    }
+}
+
+/// Keep the coarse system regular (cell c's diagonal at `values[c * stride + offset]`): a cell without fluid (or whose fluid has no outside
+/// coupling) gets the largest diagonal; in a closed box a slight diagonal shift takes the
+/// constant mode out of the null space.
+fn regularise(values: &mut [f64], nc: usize, stride: usize, offset: usize, closed: bool) {
+    // Cell c's diagonal is values[c * stride + offset].
+    let scale = (0..nc)
+        .map(|c| values[c * stride + offset].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    for c in 0..nc {
+        let d = &mut values[c * stride + offset];
+        if *d == 0.0 {
+            *d = scale;
+        } else if closed {
+            *d *= 1.0 + 1e-6;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+    use crate::solver::Simulation;
+
+    /// The coarse operator assembled straight into band storage is bitwise the one assembled
+    /// densely (the same sums in the same order, the band's extra zeros never filled), and a
+    /// band too narrow for the couplings falls back to the dense assembly.
+    #[test]
+    fn the_band_assembly_is_the_dense_one() {
+        let set = ["particles.spacing=0.2", "output.vtk_interval=0.0"].map(String::from);
+        let scene = Scene::load("seed").unwrap().with_overrides(&set).unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        sim.step().unwrap();
+        let (ps, ws) = (&sim.particles, &sim.workspace);
+        let r: Vec<f64> = (0..ps.len())
+            .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
+            .collect();
+        let corrected = |band: Option<usize>| {
+            let mut level = ws.coarse.clone();
+            level.band = band;
+            level.factorise(ps, &ws.operator, false);
+            (level.correction(&r).unwrap(), level.factors)
+        };
+        let bound = ws.coarse.band.expect("an open domain's operator is a band");
+        let (by_band, factors) = corrected(Some(bound));
+        assert!(matches!(factors, Factors::Band(ref lu) if lu.half_width_used() == bound));
+        let (dense, _) = corrected(None);
+        let (narrow, _) = corrected(Some(1));
+        assert!(by_band.iter().all(|v| v.is_finite()) && by_band.iter().any(|v| *v != 0.0));
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&by_band), bits(&dense));
+        assert_eq!(bits(&narrow), bits(&dense));
     }
 }

@@ -237,7 +237,8 @@ impl Simulation {
             let b = self.layout.bounds;
             let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
             let cell = (12.0 * self.scene.particles.spacing).max((area / 250.0).sqrt());
-            ws.coarse.aggregate(ps, b, self.periodicity, cell);
+            let reach = WendlandC2::SUPPORT * self.params.h_max;
+            ws.coarse.aggregate(ps, b, self.periodicity, cell, reach);
         }
         let prototype_sum = self.prototype_sum;
         // `again`: the step's second solve, on the operator the first one built.
