@@ -95,6 +95,8 @@ impl Writers {
                 "density_error_mean",
                 "density_error_max",
                 "fluid_particles",
+                "solve_initial_residual",
+                "solve_final_residual",
             ]),
         )?;
         let scene = sim.scene();
@@ -217,6 +219,8 @@ pub fn run_scene(
             r.mean_error,
             r.max_error,
             sim.fluid_count() as f64,
+            r.solve_initial_residual,
+            r.solve_final_residual,
         ])?;
         if let Some(pw) = &mut w.probes {
             let mut row = vec![t];

@@ -381,6 +381,35 @@ fn the_position_correction_warm_start_converges_in_two_iterations() {
     );
 }
 
+/// Each step reports its pressure equation's rms residual before and after the corrector's
+/// iterations (`solver.csv`'s last two columns): GMRES(10) lowers it in every step of a short
+/// cylinder run, and plain PCISPH, whose equation is the density's, reports the density
+/// residual's rms.
+#[test]
+fn the_pressure_equation_residuals_are_reported() {
+    for method in ["gmres", "pcisph"] {
+        let scene = small_cylinder()
+            .with_overrides(&[format!("solver.method=\"{method}\"")])
+            .unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        for _ in 0..20 {
+            let r = sim.step().unwrap().relaxation;
+            let (start, end) = (r.solve_initial_residual, r.solve_final_residual);
+            assert!(
+                start.is_finite() && end.is_finite() && end > 0.0,
+                "{method}: {r:?}"
+            );
+            if method == "gmres" {
+                assert!(end < start, "{method}: {r:?}");
+            }
+            // An rms is at least the mean of the magnitudes.
+            if method == "pcisph" {
+                assert!(end >= r.residual * (1.0 - 1e-12), "{method}: {r:?}");
+            }
+        }
+    }
+}
+
 /// With the density corrected by the positions the cylinder run is stable and plausible, its
 /// forces do not depend on the thread count, and they differ from the one-solve default's.
 #[test]

@@ -149,6 +149,13 @@ pub struct Relaxation {
     /// Mean and largest |ρ* − ρ0| / ρ0 over the fluid at the last iteration.
     pub mean_error: f64,
     pub max_error: f64,
+    /// The step's pressure equation (of the step's pressure, the first solve with `"positions"`)
+    /// before and after its iterations: the rms of its residual over the fluid relative to
+    /// ρ_rest. The corrector's convergence; for GMRES the compact-Laplacian system it solves,
+    /// whose pressure then moves the particles through the full SPH pressure force, so
+    /// `residual` (the density's) has a floor of that difference that this one does not.
+    pub solve_initial_residual: f64,
+    pub solve_final_residual: f64,
 }
 
 impl Simulation {
@@ -247,6 +254,9 @@ impl Simulation {
                 let mut report = Relaxation::default();
                 for k in 1..=iterations {
                     evaluate(ws, ps, constants);
+                    if k == 1 {
+                        report.solve_initial_residual = rms_residual(ws, ps, rho_rest);
+                    }
                     // p_i += δ_i (ρ*_i − ρ_target,i)
                     for i in 0..n {
                         if ps.kind[i] == Kind::Fluid {
@@ -263,6 +273,7 @@ impl Simulation {
                         residual,
                         mean_error: mean,
                         max_error: max,
+                        ..report
                     };
                     if tolerance.is_some_and(|tol| residual < tol) {
                         break;
@@ -277,6 +288,10 @@ impl Simulation {
         ws.divergence_free.correction.clear();
         let mut report = solve(ws, false, iterations);
         evaluate(ws, ps, constants);
+        if method == RelaxationMethod::Pcisph {
+            // The plain corrector's equation is the density's itself.
+            report.solve_final_residual = rms_residual(ws, ps, rho_rest);
+        }
         if by_positions {
             // The divergence-free solve's pressure, acceleration and velocities are the step's;
             // the second solve adds the error's share to the targets, and only its positions
@@ -297,6 +312,7 @@ impl Simulation {
                 }
             }
             let second = self.scene.solver.position_iterations;
+            // The step's pressure is the first solve's: its residuals are the ones reported.
             report.iterations += solve(ws, true, second).iterations;
             evaluate(ws, ps, constants);
             let kept = &mut ws.divergence_free;
@@ -562,6 +578,13 @@ fn gmres(
             remove_mean_pressure(&mut x, ps);
         }
     }
+    // |r| relative to ρ_rest, as an rms over the fluid.
+    let scale = rho_rest * fluid_count.sqrt();
+    let last = if done == 0 { beta } else { g[done].abs() };
+    let (solve_initial_residual, solve_final_residual) = match beta.is_finite() {
+        true => (beta / scale, last / scale),
+        false => (f64::INFINITY, f64::INFINITY),
+    };
     // The pressure buffer the solve worked in is kept for the next step's zero start.
     *zero_pressure = std::mem::replace(&mut ws.p, x);
     ws.krylov = kv;
@@ -569,6 +592,8 @@ fn gmres(
     ws.operator.diagonal = jacobi;
     Relaxation {
         iterations: done,
+        solve_initial_residual,
+        solve_final_residual,
         ..Relaxation::default()
     }
 }
@@ -976,6 +1001,19 @@ fn density_errors(ws: &Workspace, ps: &Particles, rho_rest: f64) -> (f64, f64, f
     }
     let c = count.max(1) as f64;
     (res / c, mean / c, max)
+}
+
+/// The rms of the density residual ρ_target − ρ* over the fluid, relative to ρ_rest
+/// (a sequential sum: independent of the thread count).
+fn rms_residual(ws: &Workspace, ps: &Particles, rho_rest: f64) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..ps.len() {
+        if ps.kind[i] == Kind::Fluid {
+            sum += ws.residual[i] * ws.residual[i];
+            count += 1;
+        }
+    }
+    (sum / count.max(1) as f64).sqrt() / rho_rest
 }
 
 /// Evaluate the step for the fluid pressures in `ws.p`: boundary pressures, pressure
