@@ -381,6 +381,31 @@ fn the_position_correction_warm_start_converges_in_two_iterations() {
     );
 }
 
+/// The pressure solve keeps up in a large domain: in `re100-unconfined` (50 × 32 D, 33,000
+/// particles) each step's GMRES(10) takes its equation's residual to 0.13 of where it started,
+/// on average over steps 6–40 of the start-up (measured 2026-12-24). With the coarse cells of
+/// before (at most 250 cells, 25 spacings wide here) it took it to 0.29 only, and in a nested
+/// layout with a wider finest region a residual falling by a third a step grew, step after
+/// step, into a domain-wide oscillation (docs/validation.md, "The coarse cells").
+#[test]
+fn the_pressure_solve_converges_in_a_large_domain() {
+    let scene = Scene::load("re100-unconfined")
+        .unwrap()
+        .with_overrides(&["output.vtk_interval=0.0".to_string()])
+        .unwrap();
+    let mut sim = Simulation::new(&scene).unwrap();
+    let reductions: Vec<f64> = (0..40)
+        .map(|_| {
+            let r = sim.step().unwrap().relaxation;
+            assert!(r.solve_final_residual.is_finite() && r.solve_initial_residual > 0.0);
+            r.solve_final_residual / r.solve_initial_residual
+        })
+        .collect();
+    let mean = reductions[5..].iter().sum::<f64>() / 35.0;
+    eprintln!("mean reduction of the pressure equation's residual a step: {mean:.3}");
+    assert!(mean < 0.18, "mean reduction {mean:.3}: {reductions:.2?}");
+}
+
 /// Each step reports its pressure equation's rms residual before and after the corrector's
 /// iterations (`solver.csv`'s last two columns): GMRES(10) lowers it in every step of a short
 /// cylinder run, and plain PCISPH, whose equation is the density's, reports the density
