@@ -224,6 +224,13 @@ fn run(args: RunArgs) -> Result<(), String> {
     };
     let result = run_scene(&scene, &cfg, &mut on_step);
     bar.finish_and_clear();
+    let summary = match &result {
+        Ok(s) => s,
+        Err(f) => &f.summary,
+    };
+    if let Some(warning) = karman::run::corrector_warning(&scene, summary) {
+        eprintln!("karman: warning: {warning}");
+    }
     match result {
         Ok(s) => {
             let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.4}"));

@@ -47,6 +47,9 @@ pub struct Series {
     pub probe_vorticity: Vec<f64>,
     pub density_error: Vec<f64>,
     pub iterations: Vec<usize>,
+    /// Each step's pressure-equation residual after its iterations over before them (steps
+    /// whose equation started at zero residual are left out).
+    pub solve_reduction: Vec<f64>,
     pub fluid_particles: Vec<usize>,
 }
 
@@ -286,6 +289,12 @@ pub fn run_scene(
                 series.cl.push(report.force.cl);
                 series.density_error.push(report.relaxation.mean_error);
                 series.iterations.push(report.relaxation.iterations);
+                let r = &report.relaxation;
+                if r.solve_initial_residual > 0.0 && r.solve_final_residual.is_finite() {
+                    series
+                        .solve_reduction
+                        .push(r.solve_final_residual / r.solve_initial_residual);
+                }
                 series.fluid_particles.push(sim.fluid_count());
                 if let Some(p) = sim.scene().probes.first() {
                     series.probe_vorticity.push(sim.probe(p.x, p.y).vorticity);
@@ -398,6 +407,31 @@ pub fn analysis_start(scene: &Scene, t_end: f64) -> f64 {
     }
 }
 
+/// Above this mean reduction a step's GMRES leaves too much of its pressure equation to the
+/// next step ([`corrector_warning`]). Measured: 0.08 (`seed`) to 0.34 (the near-wall layout
+/// with the widest finest region); 0.55–0.8 where the preconditioner's coarse cells were 25–50
+/// spacings wide, and in one layout the leftover grew into a domain-wide oscillation.
+pub const SLOW_CORRECTOR: f64 = 0.5;
+
+/// A warning for a run whose GMRES corrector did not keep up (its mean reduction of the
+/// pressure equation's residual a step above [`SLOW_CORRECTOR`]), with what to do about it.
+/// The plain PCISPH corrector converges slowly by design, and with `solver.tolerance` the
+/// iterations stop where the tolerance says (a step whose start is below it does none): neither
+/// is warned about.
+pub fn corrector_warning(scene: &Scene, summary: &Summary) -> Option<String> {
+    let mean = summary.mean_solve_reduction?;
+    let fixed_gmres = scene.solver.method == crate::scene::RelaxationMethod::Gmres
+        && scene.solver.tolerance.is_none();
+    (fixed_gmres && mean > SLOW_CORRECTOR).then(|| {
+        format!(
+            "the pressure solve kept {mean:.2} of its residual a step on average (GMRES usually \
+             leaves 0.1-0.35; solver.csv's solve_initial_residual and solve_final_residual): the \
+             corrector is not keeping up, and what it leaves can grow into a pressure \
+             oscillation; raise solver.iterations (e.g. to 20) or set solver.tolerance"
+        )
+    })
+}
+
 /// Figures of a run from its series.
 pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
     let scene = sim.scene();
@@ -438,6 +472,12 @@ pub fn summarize(sim: &Simulation, s: &Series, wall_seconds: f64) -> Summary {
         cl_amplitude: figures.cl_amplitude,
         cl_high_frequency_ratio: figures.cl_high_frequency_ratio,
         mean_iterations: totals.iterations as f64 / steps,
+        // The first step's solve starts from no pressure at all and always falls far.
+        mean_solve_reduction: s
+            .solve_reduction
+            .get(1..)
+            .and_then(window::mean)
+            .filter(|m| m.is_finite()),
         max_density_error: totals.max_density_error,
         mean_density_error: window::mean(&s.density_error).unwrap_or(0.0),
         mass_initial: totals.mass_initial,
@@ -475,6 +515,49 @@ mod tests {
         assert_eq!(torn, Err("torn at 3".to_string()));
         let plain: Result<(), String> = super::guarded(|| panic!("plain"));
         assert_eq!(plain, Err("plain".to_string()));
+    }
+
+    /// A run whose corrector does not keep up is warned about: the 8 × 5 D cylinder (the test
+    /// scene of `tests/flows.rs`) for 0.3 with GMRES(1) instead of GMRES(10), not with the
+    /// defaults, and never with plain PCISPH or a tolerance-driven K.
+    #[test]
+    fn a_corrector_that_does_not_keep_up_is_warned_about() {
+        let run = |set: &[&str]| {
+            let mut set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+            set.extend(
+                [
+                    "domain.x_min=-3.0",
+                    "domain.x_max=5.0",
+                    "domain.y_min=-2.5",
+                    "domain.y_max=2.5",
+                    "probes=[{x=3.0, y=0.0}]",
+                    "output.vtk_interval=0.0",
+                ]
+                .map(String::from),
+            );
+            let scene = crate::Scene::load("re100")
+                .unwrap()
+                .with_overrides(&set)
+                .unwrap();
+            let cfg = super::RunConfig {
+                t_end: Some(0.3),
+                ..Default::default()
+            };
+            let summary = super::run_scene(&scene, &cfg, &mut |_| {}).unwrap();
+            let mean = summary.mean_solve_reduction.expect("a mean reduction");
+            (mean, super::corrector_warning(&scene, &summary))
+        };
+        let (default, none) = run(&[]);
+        let (one, warned) = run(&["solver.iterations=1"]);
+        let (_, pcisph) = run(&["solver.method=\"pcisph\""]);
+        let (_, tolerance) = run(&["solver.tolerance=1e-3"]);
+        eprintln!("mean reduction a step: K = 10 {default:.3}, K = 1 {one:.3}");
+        assert!(default < 0.35, "{default}");
+        assert!(none.is_none());
+        assert!(one > super::SLOW_CORRECTOR, "{one}");
+        assert!(warned.is_some_and(|w| w.contains("solver.iterations")));
+        assert!(pcisph.is_none());
+        assert!(tolerance.is_none());
     }
 
     /// The scene's start where it lies inside the run; the second half of the run where there

@@ -30,6 +30,11 @@ pub struct Summary {
     /// rms of Cl above 3× the shedding frequency over the rms at and below it.
     pub cl_high_frequency_ratio: Option<f64>,
     pub mean_iterations: f64,
+    /// The pressure equation's residual after a step's corrector iterations over before them
+    /// (`solver.csv`'s last two columns), mean over the steps after the first: GMRES(10) takes
+    /// it to 0.1–0.35 in the scenes measured; near 1 the corrector is not keeping up.
+    #[serde(default)]
+    pub mean_solve_reduction: Option<f64>,
     pub max_density_error: f64,
     pub mean_density_error: f64,
     pub mass_initial: f64,
