@@ -1,10 +1,10 @@
 //! Two-level preconditioner for the pressure system: particles are aggregated into coarse
-//! cells (about twelve of the finest spacings wide, at most about a thousand cells), the pressure operator is summed over the cells
-//! (Galerkin with piecewise-constant aggregation) and the small coarse system is solved
-//! directly. The point (Jacobi) part handles short pressure waves; the coarse part the long
-//! ones — the inflow-to-outflow pressure drop, the potential-flow pressure of an impulsive
-//! start, a ramp of the inflow — which a Krylov method on the point part alone needs hundreds
-//! of iterations to build.
+//! cells (about twelve of the finest spacings wide, at most about a thousand cells), the
+//! pressure operator is summed over the cells (Galerkin with piecewise-constant aggregation)
+//! and the small coarse system is solved directly. The point (Jacobi) part handles short
+//! pressure waves; the coarse part the long ones — the inflow-to-outflow pressure drop, the
+//! potential-flow pressure of an impulsive start, a ramp of the inflow — which a Krylov method
+//! on the point part alone needs hundreds of iterations to build.
 
 use super::band_lu::BandLu;
 use super::pcisph::SparseOperator;
@@ -271,11 +271,10 @@ impl CoarseLevel {
     }
 }
 
-/// Keep the coarse system regular (cell c's diagonal at `values[c * stride + offset]`): a cell without fluid (or whose fluid has no outside
-/// coupling) gets the largest diagonal; in a closed box a slight diagonal shift takes the
-/// constant mode out of the null space.
+/// Keep the coarse system regular (cell c's diagonal at `values[c * stride + offset]`): a cell
+/// without fluid (or whose fluid has no outside coupling) gets the largest diagonal; in a
+/// closed box a slight diagonal shift takes the constant mode out of the null space.
 fn regularise(values: &mut [f64], nc: usize, stride: usize, offset: usize, closed: bool) {
-    // Cell c's diagonal is values[c * stride + offset].
     let scale = (0..nc)
         .map(|c| values[c * stride + offset].abs())
         .fold(0.0, f64::max)
