@@ -517,49 +517,6 @@ mod tests {
         assert_eq!(plain, Err("plain".to_string()));
     }
 
-    /// A run whose corrector does not keep up is warned about: the 8 × 5 D cylinder (the test
-    /// scene of `tests/flows.rs`) for 0.3 with GMRES(1) instead of GMRES(10), not with the
-    /// defaults, and never with plain PCISPH or a tolerance-driven K.
-    #[test]
-    fn a_corrector_that_does_not_keep_up_is_warned_about() {
-        let run = |set: &[&str]| {
-            let mut set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-            set.extend(
-                [
-                    "domain.x_min=-3.0",
-                    "domain.x_max=5.0",
-                    "domain.y_min=-2.5",
-                    "domain.y_max=2.5",
-                    "probes=[{x=3.0, y=0.0}]",
-                    "output.vtk_interval=0.0",
-                ]
-                .map(String::from),
-            );
-            let scene = crate::Scene::load("re100")
-                .unwrap()
-                .with_overrides(&set)
-                .unwrap();
-            let cfg = super::RunConfig {
-                t_end: Some(0.3),
-                ..Default::default()
-            };
-            let summary = super::run_scene(&scene, &cfg, &mut |_| {}).unwrap();
-            let mean = summary.mean_solve_reduction.expect("a mean reduction");
-            (mean, super::corrector_warning(&scene, &summary))
-        };
-        let (default, none) = run(&[]);
-        let (one, warned) = run(&["solver.iterations=1"]);
-        let (_, pcisph) = run(&["solver.method=\"pcisph\""]);
-        let (_, tolerance) = run(&["solver.tolerance=1e-3"]);
-        eprintln!("mean reduction a step: K = 10 {default:.3}, K = 1 {one:.3}");
-        assert!(default < 0.35, "{default}");
-        assert!(none.is_none());
-        assert!(one > super::SLOW_CORRECTOR, "{one}");
-        assert!(warned.is_some_and(|w| w.contains("solver.iterations")));
-        assert!(pcisph.is_none());
-        assert!(tolerance.is_none());
-    }
-
     /// The scene's start where it lies inside the run; the second half of the run where there
     /// is no start, or where it is not before the run's end (`seed` starts at t = 40).
     #[test]

@@ -435,6 +435,35 @@ fn the_pressure_equation_residuals_are_reported() {
     }
 }
 
+/// A run whose corrector does not keep up is warned about (`karman run` prints it): the small
+/// cylinder for 0.3 with GMRES(1) instead of GMRES(10), not with the defaults, and never with
+/// plain PCISPH or a tolerance-driven K.
+#[test]
+fn a_corrector_that_does_not_keep_up_is_warned_about() {
+    let run = |set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        let scene = small_cylinder().with_overrides(&set).unwrap();
+        let cfg = karman::run::RunConfig {
+            t_end: Some(0.3),
+            ..Default::default()
+        };
+        let summary = karman::run::run_scene(&scene, &cfg, &mut |_| {}).unwrap();
+        let mean = summary.mean_solve_reduction.expect("a mean reduction");
+        (mean, karman::run::corrector_warning(&scene, &summary))
+    };
+    let (default, none) = run(&[]);
+    let (one, warned) = run(&["solver.iterations=1"]);
+    let (_, pcisph) = run(&["solver.method=\"pcisph\""]);
+    let (_, tolerance) = run(&["solver.tolerance=1e-3"]);
+    eprintln!("mean reduction a step: K = 10 {default:.3}, K = 1 {one:.3}");
+    assert!(default < 0.35, "{default}");
+    assert!(none.is_none());
+    assert!(one > karman::run::SLOW_CORRECTOR, "{one}");
+    assert!(warned.is_some_and(|w| w.contains("solver.iterations")));
+    assert!(pcisph.is_none());
+    assert!(tolerance.is_none());
+}
+
 /// With the density corrected by the positions the cylinder run is stable and plausible, its
 /// forces do not depend on the thread count, and they differ from the one-solve default's.
 #[test]

@@ -592,9 +592,10 @@ fn gmres(
     // |r| relative to ρ_rest, as an rms over the fluid.
     let scale = rho_rest * fluid_count.sqrt();
     let last = if done == 0 { beta } else { g[done].abs() };
-    let (solve_initial_residual, solve_final_residual) = match beta.is_finite() {
-        true => (beta / scale, last / scale),
-        false => (f64::INFINITY, f64::INFINITY),
+    let (solve_initial_residual, solve_final_residual) = if beta.is_finite() {
+        (beta / scale, last / scale)
+    } else {
+        (f64::INFINITY, f64::INFINITY)
     };
     // The pressure buffer the solve worked in is kept for the next step's zero start.
     *zero_pressure = std::mem::replace(&mut ws.p, x);
