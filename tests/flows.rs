@@ -381,19 +381,12 @@ fn the_position_correction_warm_start_converges_in_two_iterations() {
     );
 }
 
-/// The pressure solve keeps up in a large domain: in `re100-unconfined` (50 × 32 D, 33,000
-/// particles) each step's GMRES(10) takes its equation's residual to 0.13 of where it started,
-/// on average over steps 6–40 of the start-up (measured 2026-12-24). With the coarse cells of
-/// before (at most 250 cells, 25 spacings wide here) it took it to 0.29 only, and in a nested
-/// layout with a wider finest region a residual falling by a third a step grew, step after
-/// step, into a domain-wide oscillation (docs/validation.md, "The coarse cells").
-#[test]
-fn the_pressure_solve_converges_in_a_large_domain() {
-    let scene = Scene::load("re100-unconfined")
-        .unwrap()
-        .with_overrides(&["output.vtk_interval=0.0".to_string()])
-        .unwrap();
-    let mut sim = Simulation::new(&scene).unwrap();
+/// GMRES(10)'s mean reduction of its pressure equation's residual a step over steps 6–40 of
+/// the start-up of `scene` (VTK off, `set` applied).
+fn mean_solve_reduction(scene: Scene, set: &[&str]) -> f64 {
+    let mut set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    set.push("output.vtk_interval=0.0".into());
+    let mut sim = Simulation::new(&scene.with_overrides(&set).unwrap()).unwrap();
     let reductions: Vec<f64> = (0..40)
         .map(|_| {
             let r = sim.step().unwrap().relaxation;
@@ -403,7 +396,33 @@ fn the_pressure_solve_converges_in_a_large_domain() {
         .collect();
     let mean = reductions[5..].iter().sum::<f64>() / 35.0;
     eprintln!("mean reduction of the pressure equation's residual a step: {mean:.3}");
-    assert!(mean < 0.18, "mean reduction {mean:.3}: {reductions:.2?}");
+    mean
+}
+
+/// The pressure solve keeps up in a large domain: in `re100-unconfined` (50 × 32 D, 33,000
+/// particles) each step's GMRES(10) takes its equation's residual to 0.09 of where it started,
+/// on average over steps 6–40 of the start-up (measured 2026-12-24, 428 coarse cells of two
+/// sizes). With one cell size, 1.25 D, it took it to 0.13, and with the cells of before
+/// (at most 250, 2.5 D wide) to 0.29 only; in a nested layout with a wider finest region a
+/// residual falling by a third a step grew, step after step, into a domain-wide oscillation
+/// (docs/validation.md, "The coarse cells").
+#[test]
+fn the_pressure_solve_converges_in_a_large_domain() {
+    let mean = mean_solve_reduction(Scene::load("re100-unconfined").unwrap(), &[]);
+    assert!(mean < 0.12, "mean reduction {mean:.3}");
+}
+
+/// The pressure solve keeps up through six nested levels: `re100-unconfined-wall28.toml`
+/// (45,000 particles, 28.3 per diameter at the wall, 8 times that spacing far out) with
+/// GMRES(10). Its coarse cells follow the particles' size (about twelve of their spacings
+/// wide); cells of one size, 35 of the finest spacings wide, kept 0.65 of the residual a step
+/// here, and the run failed at t = 1.65. Measured 2026-12-24: 0.26.
+#[test]
+fn the_pressure_solve_converges_through_six_levels() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
+    let scene = Scene::from_file(&dir.join("re100-unconfined-wall28.toml")).unwrap();
+    let mean = mean_solve_reduction(scene, &["solver.iterations=10"]);
+    assert!(mean < 0.4, "mean reduction {mean:.3}");
 }
 
 /// Each step reports its pressure equation's rms residual before and after the corrector's

@@ -1,10 +1,17 @@
 //! Two-level preconditioner for the pressure system: particles are aggregated into coarse
-//! cells (about twelve of the finest spacings wide, at most about a thousand cells), the
+//! cells (about twelve of their own spacings wide, at most about a thousand cells), the
 //! pressure operator is summed over the cells (Galerkin with piecewise-constant aggregation)
 //! and the small coarse system is solved directly. The point (Jacobi) part handles short
 //! pressure waves; the coarse part the long ones — the inflow-to-outflow pressure drop, the
 //! potential-flow pressure of an impulsive start, a ramp of the inflow — which a Krylov method
 //! on the point part alone needs hundreds of iterations to build.
+//!
+//! Where the particles' size varies (nested buffers), the cells follow it: a quadtree over a
+//! base grid of cells twelve of the finest spacings wide joins 2 × 2, 4 × 4 or 8 × 8 of them
+//! where every particle inside is at least 2, 4 or 8 times the finest. A uniform grid capped at
+//! a thousand cells made them 35 of the finest spacings wide in a 50 × 32 D domain at 28
+//! particles per diameter, and GMRES(10) then kept 0.64 of the residual a step until the run
+//! failed (docs/validation.md, "The coarse cells").
 
 use super::band_lu::BandLu;
 use super::pcisph::SparseOperator;
@@ -13,18 +20,26 @@ use crate::particles::{Kind, Particles};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-/// At most this many coarse cells along an axis.
+/// A cell is about this many of its particles' spacings wide.
+const SPACINGS_PER_CELL: f64 = 12.0;
+
+/// The cell count at most (about): the band LU is serial and costs n b². On one grid of
+/// 1,040 cells of one size (b ≈ 2 √n) it took 2.9 % of the instructions of a step of
+/// `re100-unconfined`; twelve spacings of their own particles make 428 cells there, 208 in `seed`
+/// and `seed-single` and 200 in `re100`.
+const COARSE_CELLS: usize = 1024;
+
+/// At most this many base cells along an axis.
 const MAX_CELLS_PER_AXIS: usize = 128;
+
+/// A cell joins at most 2^MAX_DEPTH × 2^MAX_DEPTH base cells.
+const MAX_DEPTH: u8 = 3;
 
 /// Coarse cells and the factorised coarse operator.
 #[derive(Debug, Clone, Default)]
 pub struct CoarseLevel {
-    nx: usize,
-    ny: usize,
-    x0: f64,
-    y0: f64,
-    w: f64,
-    h: f64,
+    /// The number of cells.
+    cells: usize,
     /// Coarse cell of each particle (usize::MAX for non-fluid).
     cell_of: Vec<usize>,
     /// The fluid particles of coarse cell c, in index order: `members[member_start[c]..member_start[c + 1]]`.
@@ -38,6 +53,29 @@ pub struct CoarseLevel {
     /// The coarse operator's dense rows before factorisation (scratch of the dense path).
     rows: Vec<f64>,
     factors: Factors,
+    /// Scratch of `aggregate`, kept so that a step allocates nothing.
+    grid: BaseGrid,
+}
+
+/// The base grid under the cells, numbered along its longer axis (`along`), `across` to a
+/// column: base cell (a, c) is `a * across + c`.
+#[derive(Debug, Clone, Default)]
+struct BaseGrid {
+    /// Whether x is the longer axis.
+    x_along: bool,
+    along: usize,
+    across: usize,
+    /// Each fluid particle's depth: how many doublings of the finest spacing it is.
+    particle_depth: Vec<u8>,
+    /// Each fluid particle's base cell (usize::MAX for non-fluid).
+    base_of: Vec<usize>,
+    /// How many times (as a power of 2) a cell may be wider than a base cell at each base
+    /// cell: the least of its fluid particles' depths (u8::MAX where it holds none).
+    depth: Vec<u8>,
+    /// The cells as blocks of base cells, `[a0, c0, side]`, sorted by (a0, c0).
+    blocks: Vec<[usize; 3]>,
+    /// The cell of each base cell.
+    cell_of_base: Vec<usize>,
 }
 
 /// The coarse operator factorised: as a band where it is one (every grid with a
@@ -51,64 +89,153 @@ enum Factors {
 }
 
 impl CoarseLevel {
-    /// Aggregate the fluid particles into cells of about `size`; `reach` is the longest pair
-    /// distance (the widest kernel support), which bounds how many cells apart two coupled
-    /// particles can sit.
+    /// Aggregate the fluid particles into cells about twelve of their own spacings wide
+    /// (`spacing` is the finest particles'), coarser everywhere if that would make more than
+    /// about [`COARSE_CELLS`]; `reach` is the longest pair distance (the widest kernel
+    /// support), which bounds how many cells apart two coupled particles can sit.
     pub fn aggregate(
         &mut self,
         ps: &Particles,
         bounds: GridBounds,
         per: Periodicity,
-        size: f64,
+        spacing: f64,
         reach: f64,
     ) {
         let (lx, ly) = (bounds.x_max - bounds.x_min, bounds.y_max - bounds.y_min);
-        let nx = ((lx / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
-        let ny = ((ly / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
-        self.nx = nx;
-        self.ny = ny;
-        self.x0 = bounds.x_min;
-        self.y0 = bounds.y_min;
-        self.w = lx / nx as f64;
-        self.h = ly / ny as f64;
-        let (x0, y0, w, h) = (self.x0, self.y0, self.w, self.h);
-        self.cell_of.clear();
-        self.cell_of
-            .par_extend((0..ps.len()).into_par_iter().map(|i| {
-                if ps.kind[i] != Kind::Fluid {
-                    return usize::MAX;
-                }
-                let (x, y) = per.wrap(ps.x[i], ps.y[i]);
-                // For c ≥ 0 the cast truncates, which is the floor (and NaN maps to 0).
-                let cx = (((x - x0) / w).max(0.0) as usize).min(nx - 1);
-                let cy = (((y - y0) / h).max(0.0) as usize).min(ny - 1);
-                // Numbered along the longer axis: the operator is then a band of half-width
-                // about twice the shorter axis's cells.
-                if nx >= ny {
-                    cx * ny + cy
+        let grid = &mut self.grid;
+        // How many doublings of the finest spacing each fluid particle has: the depth of the
+        // quadtree's cells it may sit in (√2 counts none, so `seed`'s cells are its base grid).
+        grid.particle_depth.clear();
+        grid.particle_depth
+            .par_extend(ps.kind.par_iter().zip(&ps.diameter).map(|(&k, &d)| {
+                if k == Kind::Fluid {
+                    particle_depth(d, spacing)
                 } else {
-                    cy * nx + cx
+                    0
                 }
             }));
-        // Cells are numbered along the longer axis, `across` to a column: a particle couples
-        // only to particles within `reach`, at most `steps_along` columns and `steps_across`
-        // cells of a column away (or, on a periodic short axis, across its wrap, which stays
-        // within the same columns), so within a band of this half-width.
-        let (along, across, cell_along, cell_across, period_along, period_across) = if nx >= ny {
-            (nx, ny, self.w, self.h, per.period_x, per.period_y)
+        let deepest = grid.particle_depth.iter().copied().fold(0, u8::max);
+        let mut size = SPACINGS_PER_CELL * spacing;
+        for attempt in 0.. {
+            let nx = ((lx / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
+            let ny = ((ly / size).round() as usize).clamp(1, MAX_CELLS_PER_AXIS);
+            let (w, h) = (lx / nx as f64, ly / ny as f64);
+            let x_along = nx >= ny;
+            grid.x_along = x_along;
+            (grid.along, grid.across) = if x_along { (nx, ny) } else { (ny, nx) };
+            let across = grid.across;
+            grid.base_of.clear();
+            grid.base_of
+                .par_extend((0..ps.len()).into_par_iter().map(|i| {
+                    if ps.kind[i] != Kind::Fluid {
+                        return usize::MAX;
+                    }
+                    let (x, y) = per.wrap(ps.x[i], ps.y[i]);
+                    // For c ≥ 0 the cast truncates, which is the floor (and NaN maps to 0).
+                    let cx = (((x - bounds.x_min) / w).max(0.0) as usize).min(nx - 1);
+                    let cy = (((y - bounds.y_min) / h).max(0.0) as usize).min(ny - 1);
+                    if x_along {
+                        cx * across + cy
+                    } else {
+                        cy * across + cx
+                    }
+                }));
+            grid.depth.clear();
+            grid.depth.resize(nx * ny, u8::MAX);
+            for (&b, &d) in grid.base_of.iter().zip(&grid.particle_depth) {
+                if b != usize::MAX {
+                    grid.depth[b] = grid.depth[b].min(d);
+                }
+            }
+            grid.blocks.clear();
+            let top = 1 << deepest;
+            for a in (0..grid.along).step_by(top) {
+                for c in (0..across).step_by(top) {
+                    grid.split_into_blocks(a, c, top, deepest);
+                }
+            }
+            let cells = grid.blocks.len();
+            // Past the cap: base cells wider by the excess (the count goes as 1 / size²).
+            if cells <= COARSE_CELLS || attempt == 8 || (nx == 1 && ny == 1) {
+                break;
+            }
+            size *= (cells as f64 / COARSE_CELLS as f64).sqrt() * 1.01;
+        }
+        grid.blocks.sort_unstable();
+        let (along, across) = (grid.along, grid.across);
+        grid.cell_of_base.clear();
+        grid.cell_of_base.resize(along * across, usize::MAX);
+        for (cell, &[a0, c0, side]) in grid.blocks.iter().enumerate() {
+            for a in a0..(a0 + side).min(along) {
+                for c in c0..(c0 + side).min(across) {
+                    grid.cell_of_base[a * across + c] = cell;
+                }
+            }
+        }
+        let nc = grid.blocks.len();
+        self.cells = nc;
+        self.cell_of.clear();
+        self.cell_of.par_extend(grid.base_of.par_iter().map(|&b| {
+            if b == usize::MAX {
+                usize::MAX
+            } else {
+                grid.cell_of_base[b]
+            }
+        }));
+        // A particle couples only to particles within `reach`, at most `steps_along` base
+        // cells along the long axis and `steps_across` across it (or across its periodic wrap)
+        // away. Cells are sorted by their first base column, so cell j > i couples to cell i
+        // only if j starts at most `steps_along` columns past i's last one; the band's
+        // half-width is the largest j − i of the cells near enough along and across.
+        let (cell_along, cell_across, period_along, period_across) = if grid.x_along {
+            (
+                lx / along as f64,
+                ly / across as f64,
+                per.period_x,
+                per.period_y,
+            )
         } else {
-            (ny, nx, self.h, self.w, per.period_y, per.period_x)
+            (
+                ly / along as f64,
+                lx / across as f64,
+                per.period_y,
+                per.period_x,
+            )
         };
         let steps_along = (reach / cell_along).ceil() as usize;
-        let steps_across = if period_across > 0.0 {
-            across - 1
-        } else {
-            ((reach / cell_across).ceil() as usize).min(across - 1)
+        let steps_across = (reach / cell_across).ceil() as usize;
+        let blocks = &grid.blocks;
+        let near_across = |[_, c0, s0]: [usize; 3], [_, c1, s1]: [usize; 3]| {
+            // Base cells between the two blocks' rows [c, c + s − 1], directly or, on a
+            // periodic short axis, with one shifted by its period.
+            let (c0, e0, c1, e1) = (
+                c0 as i64,
+                (c0 + s0 - 1) as i64,
+                c1 as i64,
+                (c1 + s1 - 1) as i64,
+            );
+            let gap = |shift: i64| (c1 + shift - e0).max(c0 - (e1 + shift)).max(0);
+            let period = across as i64;
+            let gap = if period_across > 0.0 {
+                gap(0).min(gap(period)).min(gap(-period))
+            } else {
+                gap(0)
+            };
+            gap <= steps_across as i64
         };
-        let half_width = steps_along * across + steps_across;
-        self.band = (period_along == 0.0 && 4 * half_width <= along * across).then_some(half_width);
+        let half_width = (0..nc)
+            .map(|i| {
+                let [a0, _, side] = blocks[i];
+                let end = blocks.partition_point(|&[a, _, _]| a <= a0 + side - 1 + steps_along);
+                (i + 1..end)
+                    .rev()
+                    .find(|&j| near_across(blocks[i], blocks[j]))
+                    .map_or(0, |j| j - i)
+            })
+            .max()
+            .unwrap_or(0);
+        self.band = (period_along == 0.0 && 4 * half_width <= nc).then_some(half_width);
         // Counting sort of the particles by cell.
-        let nc = nx * ny;
         self.member_start.clear();
         self.member_start.resize(nc + 1, 0);
         for &c in self.cell_of.iter().filter(|&&c| c != usize::MAX) {
@@ -146,7 +273,7 @@ impl CoarseLevel {
         }
         // Dense: a periodic long axis, or a band the geometry's bound did not hold or whose
         // elimination without pivoting met a zero pivot.
-        let nc = self.nx * self.ny;
+        let nc = self.cells;
         let mut rows = std::mem::take(&mut self.rows);
         rows.clear();
         rows.resize(nc * nc, 0.0);
@@ -176,7 +303,7 @@ impl CoarseLevel {
         lu: &mut BandLu,
         b: usize,
     ) -> bool {
-        let nc = self.nx * self.ny;
+        let nc = self.cells;
         let w = 2 * b + 1;
         let band = lu.storage(nc, b);
         let inside = band
@@ -235,7 +362,7 @@ impl CoarseLevel {
         if matches!(self.factors, Factors::None) {
             return None;
         }
-        let nc = self.nx * self.ny;
+        let nc = self.cells;
         // Restriction: each cell's sum over its members in index order (in parallel, the same
         // sums as one pass over the particles).
         let sums: Vec<f64> = (0..nc)
@@ -271,6 +398,40 @@ impl CoarseLevel {
     }
 }
 
+/// How many doublings of the finest spacing a particle of diameter `d` is (rounded down, with
+/// a little slack for the buffers' round-off; at most [`MAX_DEPTH`]).
+fn particle_depth(d: f64, spacing: f64) -> u8 {
+    let doublings = (d / spacing * 1.01).log2().floor();
+    if doublings.is_finite() {
+        doublings.clamp(0.0, MAX_DEPTH as f64) as u8
+    } else {
+        0
+    }
+}
+
+impl BaseGrid {
+    /// The block of `side` base cells a side from (a, c), as one cell if every particle in it
+    /// may sit in a cell that wide (`side` = 2^depth), else as its four quarters.
+    fn split_into_blocks(&mut self, a: usize, c: usize, side: usize, depth: u8) {
+        let (a_end, c_end) = ((a + side).min(self.along), (c + side).min(self.across));
+        let fits = (a..a_end).all(|a| {
+            self.depth[a * self.across + c..a * self.across + c_end]
+                .iter()
+                .all(|&d| d >= depth)
+        });
+        if fits || side == 1 {
+            self.blocks.push([a, c, side]);
+            return;
+        }
+        let half = side / 2;
+        for (da, dc) in [(0, 0), (0, half), (half, 0), (half, half)] {
+            if a + da < self.along && c + dc < self.across {
+                self.split_into_blocks(a + da, c + dc, half, depth - 1);
+            }
+        }
+    }
+}
+
 /// Keep the coarse system regular (cell c's diagonal at `values[c * stride + offset]`): a cell
 /// without fluid (or whose fluid has no outside coupling) gets the largest diagonal; in a
 /// closed box a slight diagonal shift takes the constant mode out of the null space.
@@ -295,15 +456,30 @@ mod tests {
     use crate::scene::Scene;
     use crate::solver::Simulation;
 
-    /// The coarse operator assembled straight into band storage is bitwise the one assembled
-    /// densely (the same sums in the same order, the band's extra zeros never filled), and a
-    /// band too narrow for the couplings falls back to the dense assembly.
-    #[test]
-    fn the_band_assembly_is_the_dense_one() {
-        let set = ["particles.spacing=0.2", "output.vtk_interval=0.0"].map(String::from);
-        let scene = Scene::load("seed").unwrap().with_overrides(&set).unwrap();
+    /// A simulation of the built-in `scene` at `spacing` after one step (the coarse level built).
+    fn stepped(scene: &str, spacing: f64) -> Simulation {
+        let set = [
+            format!("particles.spacing={spacing}"),
+            "output.vtk_interval=0.0".into(),
+        ];
+        let scene = Scene::load(scene).unwrap().with_overrides(&set).unwrap();
         let mut sim = Simulation::new(&scene).unwrap();
         sim.step().unwrap();
+        sim
+    }
+
+    /// The coarse operator assembled straight into band storage is bitwise the one assembled
+    /// densely (the same sums in the same order, the band's extra zeros never filled), and a
+    /// band too narrow for the couplings falls back to the dense assembly: on `seed`'s uniform
+    /// cells and on `re100-unconfined`'s cells of two sizes.
+    #[test]
+    fn the_band_assembly_is_the_dense_one() {
+        for (scene, spacing) in [("seed", 0.2), ("re100-unconfined", 0.2)] {
+            band_assembly_is_dense(&stepped(scene, spacing));
+        }
+    }
+
+    fn band_assembly_is_dense(sim: &Simulation) {
         let (ps, ws) = (&sim.particles, &sim.workspace);
         let r: Vec<f64> = (0..ps.len())
             .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.5)
@@ -323,5 +499,47 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&by_band), bits(&dense));
         assert_eq!(bits(&narrow), bits(&dense));
+    }
+
+    /// Every fluid particle sits in one cell, and a cell is at most twelve of its own particles'
+    /// spacings wide: 2^k base cells (twelve of the finest spacings) a side only where each member
+    /// is at least 2^k times the finest. In `re100-unconfined` (particles of 1, √2, 2 and 2√2 times
+    /// the finest) the cells take two sizes, in `seed` (1 and √2) one.
+    #[test]
+    fn the_cells_follow_the_particles_size() {
+        for (scene, sizes) in [("seed", 1), ("re100-unconfined", 2)] {
+            let sim = stepped(scene, 0.2);
+            let ps = &sim.particles;
+            let spacing = sim.scene.particles.spacing;
+            // Aggregated again: the step's end (strips, splits, merges) changed the particles.
+            let reach = crate::kernel::WendlandC2::SUPPORT * sim.params.h_max;
+            let mut level = sim.workspace.coarse.clone();
+            level.aggregate(ps, sim.layout.bounds, sim.periodicity, spacing, reach);
+            let mut seen = vec![0usize; ps.len()];
+            let mut sides = std::collections::BTreeSet::new();
+            for (c, &[_, _, side]) in level.grid.blocks.iter().enumerate() {
+                sides.insert(side);
+                for &i in &level.members[level.member_start[c]..level.member_start[c + 1]] {
+                    let i = i as usize;
+                    seen[i] += 1;
+                    assert_eq!(level.cell_of[i], c);
+                    assert!(
+                        ps.diameter[i] * 1.01 >= side as f64 * spacing,
+                        "{scene}: a particle of {} in a cell {side} base cells wide",
+                        ps.diameter[i]
+                    );
+                }
+            }
+            for i in 0..ps.len() {
+                let fluid = ps.kind[i] == Kind::Fluid;
+                assert_eq!(seen[i], usize::from(fluid), "{scene}: particle {i}");
+            }
+            assert_eq!(sides.len(), sizes, "{scene}: cell sides {sides:?}");
+            assert!(
+                level.cells <= COARSE_CELLS,
+                "{scene}: {} cells",
+                level.cells
+            );
+        }
     }
 }

@@ -242,15 +242,14 @@ impl Simulation {
         let method = self.scene.solver.method;
         if method == RelaxationMethod::Gmres {
             let b = self.layout.bounds;
-            let area = (b.x_max - b.x_min) * (b.y_max - b.y_min);
-            // About twelve of the finest spacings, or coarser where that would make more than
-            // `COARSE_CELLS` cells: at 250 cells, a 50 × 32 D domain's cells were 25 spacings
+            // Cells about twelve spacings of their own particles wide, at most about a
+            // thousand: at 250 cells of one size, a 50 × 32 D domain's cells were 25 spacings
             // of D/10 and 50 of D/20 wide, and GMRES(10) took a long-wave residual down by only
             // a third a step; with some nested layouts it grew step after step into a
             // domain-wide oscillation (docs/validation.md, "The coarse cells").
-            let cell = (12.0 * self.scene.particles.spacing).max((area / COARSE_CELLS).sqrt());
             let reach = WendlandC2::SUPPORT * self.params.h_max;
-            ws.coarse.aggregate(ps, b, self.periodicity, cell, reach);
+            let spacing = self.scene.particles.spacing;
+            ws.coarse.aggregate(ps, b, self.periodicity, spacing, reach);
         }
         let prototype_sum = self.prototype_sum;
         // `again`: the step's second solve, on the operator the first one built.
@@ -356,12 +355,6 @@ pub(crate) struct DivergenceFree {
     /// when the step made no second solve).
     pub(crate) correction: Vec<f64>,
 }
-
-/// The coarse level's cell count at most (about; the cells are square-ish). Its band LU is
-/// serial and costs n b², b ≈ 2 √n: 2.9 % of the instructions of a step of `re100-unconfined`
-/// (33,000 particles, 1,040 cells), and nothing where twelve spacings give fewer cells
-/// (`seed`, `seed-single`, `re100`: 200 cells).
-const COARSE_CELLS: f64 = 1024.0;
 
 /// The corrector as a Krylov method: the K corrector iterations are GMRES(K) iterations (Saad &
 /// Schultz 1986) on the step's pressure equation, right-preconditioned by the two-level
