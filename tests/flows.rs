@@ -413,15 +413,16 @@ fn the_pressure_solve_converges_in_a_large_domain() {
 }
 
 /// The pressure solve keeps up through six nested levels: `re100-unconfined-wall28.toml`
-/// (45,000 particles, 28.3 per diameter at the wall, 8 times that spacing far out) with
-/// GMRES(10). Its coarse cells follow the particles' size (about twelve of their spacings
-/// wide); cells of one size, 35 of the finest spacings wide, kept 0.65 of the residual a step
-/// here, and the run failed at t = 1.65. Measured 2026-12-24: 0.26.
+/// (45,000 particles, 28.3 per diameter at the wall, 8 times that spacing far out) with the
+/// defaults' GMRES(10). Its coarse cells follow the particles' size (about twelve of their
+/// spacings wide); cells of one size, 35 of the finest spacings wide, kept 0.65 of the residual
+/// a step here, and the run failed at t = 1.65. Measured 2026-12-24: 0.26.
 #[test]
 fn the_pressure_solve_converges_through_six_levels() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
     let scene = Scene::from_file(&dir.join("re100-unconfined-wall28.toml")).unwrap();
-    let mean = mean_solve_reduction(scene, &["solver.iterations=10"]);
+    assert_eq!(scene.solver.iterations, 10);
+    let mean = mean_solve_reduction(scene, &[]);
     assert!(mean < 0.4, "mean reduction {mean:.3}");
 }
 

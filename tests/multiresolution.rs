@@ -403,9 +403,9 @@ fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
 }
 
 /// `re100-unconfined-wall28.toml`, 28.3 particles per diameter at the wall, moves the built-in
-/// scene's first buffer out to make room for three more inside it, and takes K = 20 (its
-/// coarse cells are 35 finest spacings wide; docs/validation.md, "The coarse cells"): its two
-/// outer buffers, and all else but the spacing, the buffers and K, are the built-in scene's.
+/// scene's first buffer out to make room for three more inside it: its two outer buffers, and
+/// all else but the spacing and the buffers (K among it, since the coarse cells follow the
+/// particles' size; docs/validation.md), are the built-in scene's.
 #[test]
 fn the_finest_near_wall_refinement_keeps_the_far_field() {
     let base = Scene::load("re100-unconfined").unwrap();
@@ -414,16 +414,14 @@ fn the_finest_near_wall_refinement_keeps_the_far_field() {
     assert_eq!(scene.particles.spacing, 0.0353553);
     assert_eq!(scene.buffers.len(), 6);
     assert_eq!(scene.buffers[4..], base.buffers[1..]);
-    assert_eq!(scene.solver.iterations, 20);
     assert!((scene.outer_diameter() - base.outer_diameter()).abs() < 1e-6);
     let mut same = scene.clone();
     same.name = base.name.clone();
     same.particles.spacing = base.particles.spacing;
     same.buffers = base.buffers.clone();
-    same.solver.iterations = base.solver.iterations;
     assert_eq!(
         same, base,
-        "differs from re100-unconfined beyond its inner levels and K"
+        "differs from re100-unconfined beyond its inner levels"
     );
 }
 

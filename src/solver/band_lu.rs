@@ -1,9 +1,10 @@
 //! LU factorisation of a banded matrix without pivoting, for the coarse pressure system.
 //!
-//! The coarse cells form a grid, and ordered along its longer axis their operator couples each
-//! cell only to cells within about two columns of the shorter axis: a band of half-width ~2 n_y
-//! (a periodic short axis wraps within that band). Factorised as a band, `seed`'s 200 cells cost
-//! n b² ≈ 4·10⁴ operations instead of the dense n³/3 ≈ 2.7·10⁶ (0.7 ms a step, serial). The
+//! The coarse cells tile a grid (a quadtree over it where the particles' size doubles), and
+//! ordered along its longer axis their operator couples each cell only to cells within about
+//! two columns: a band of half-width ~2 n_y on a uniform grid (a periodic short axis wraps
+//! within that band). Factorised as a band, `seed`'s 208 cells cost n b² ≈ 5·10⁴ operations
+//! instead of the dense n³/3 ≈ 3·10⁶ (0.7 ms a step, serial). The
 //! operator is a diagonally dominant M-matrix (a Galerkin sum of the compact SPH Laplacian), for
 //! which elimination without pivoting is stable; a zero or non-finite pivot is reported and the
 //! caller falls back to the dense LU with pivoting.
