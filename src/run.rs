@@ -408,9 +408,10 @@ pub fn analysis_start(scene: &Scene, t_end: f64) -> f64 {
 }
 
 /// Above this mean reduction a step's GMRES leaves too much of its pressure equation to the
-/// next step ([`corrector_warning`]). Measured: 0.08 (`seed`) to 0.34 (the near-wall layout
-/// with the widest finest region); 0.55–0.8 where the preconditioner's coarse cells were 25–50
-/// spacings wide, and in one layout the leftover grew into a domain-wide oscillation.
+/// next step ([`corrector_warning`]). Measured over whole runs: 0.056 (`re100-unconfined`) to
+/// 0.17 (`seed-4-levels`), 0.22 on the 8 × 5 D test cylinder; 0.55–0.8 where the
+/// preconditioner's coarse cells were 25–50 spacings wide, and in one layout the leftover grew
+/// into a domain-wide oscillation.
 pub const SLOW_CORRECTOR: f64 = 0.5;
 
 /// A warning for a run whose GMRES corrector did not keep up (its mean reduction of the
@@ -425,7 +426,7 @@ pub fn corrector_warning(scene: &Scene, summary: &Summary) -> Option<String> {
     (fixed_gmres && mean > SLOW_CORRECTOR).then(|| {
         format!(
             "the pressure solve kept {mean:.2} of its residual a step on average (GMRES usually \
-             leaves 0.1-0.35; solver.csv's solve_initial_residual and solve_final_residual): the \
+             leaves 0.05-0.25; solver.csv's solve_initial_residual and solve_final_residual): the \
              corrector is not keeping up, and what it leaves can grow into a pressure \
              oscillation; raise solver.iterations (e.g. to 20) or set solver.tolerance"
         )

@@ -32,7 +32,7 @@ pub struct Summary {
     pub mean_iterations: f64,
     /// The pressure equation's residual after a step's corrector iterations over before them
     /// (`solver.csv`'s last two columns), mean over the steps after the first: GMRES(10) takes
-    /// it to 0.1–0.35 in the scenes measured; near 1 the corrector is not keeping up.
+    /// it to 0.05–0.25 in the scenes measured; near 1 the corrector is not keeping up.
     #[serde(default)]
     pub mean_solve_reduction: Option<f64>,
     pub max_density_error: f64,
