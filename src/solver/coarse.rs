@@ -38,8 +38,6 @@ const MAX_DEPTH: u8 = 3;
 /// Coarse cells and the factorised coarse operator.
 #[derive(Debug, Clone, Default)]
 pub struct CoarseLevel {
-    /// The number of cells.
-    cells: usize,
     /// Coarse cell of each particle (usize::MAX for non-fluid).
     cell_of: Vec<usize>,
     /// The fluid particles of coarse cell c, in index order: `members[member_start[c]..member_start[c + 1]]`.
@@ -89,6 +87,11 @@ enum Factors {
 }
 
 impl CoarseLevel {
+    /// The number of cells.
+    fn cells(&self) -> usize {
+        self.grid.blocks.len()
+    }
+
     /// Aggregate the fluid particles into cells about twelve of their own spacings wide
     /// (`spacing` is the finest particles'), coarser everywhere if that would make more than
     /// about [`COARSE_CELLS`]; `reach` is the longest pair distance (the widest kernel
@@ -173,7 +176,6 @@ impl CoarseLevel {
             }
         }
         let nc = grid.blocks.len();
-        self.cells = nc;
         self.cell_of.clear();
         self.cell_of.par_extend(grid.base_of.par_iter().map(|&b| {
             if b == usize::MAX {
@@ -273,7 +275,7 @@ impl CoarseLevel {
         }
         // Dense: a periodic long axis, or a band the geometry's bound did not hold or whose
         // elimination without pivoting met a zero pivot.
-        let nc = self.cells;
+        let nc = self.cells();
         let mut rows = std::mem::take(&mut self.rows);
         rows.clear();
         rows.resize(nc * nc, 0.0);
@@ -303,7 +305,7 @@ impl CoarseLevel {
         lu: &mut BandLu,
         b: usize,
     ) -> bool {
-        let nc = self.cells;
+        let nc = self.cells();
         let w = 2 * b + 1;
         let band = lu.storage(nc, b);
         let inside = band
@@ -362,7 +364,7 @@ impl CoarseLevel {
         if matches!(self.factors, Factors::None) {
             return None;
         }
-        let nc = self.cells;
+        let nc = self.cells();
         // Restriction: each cell's sum over its members in index order (in parallel, the same
         // sums as one pass over the particles).
         let sums: Vec<f64> = (0..nc)
@@ -536,9 +538,9 @@ mod tests {
             }
             assert_eq!(sides.len(), sizes, "{scene}: cell sides {sides:?}");
             assert!(
-                level.cells <= COARSE_CELLS,
+                level.cells() <= COARSE_CELLS,
                 "{scene}: {} cells",
-                level.cells
+                level.cells()
             );
         }
     }
