@@ -19,6 +19,10 @@ use super::pairs::ROWS_PER_CHUNK;
 use super::{Pair, PairTable, Periodicity};
 use rayon::prelude::*;
 
+/// The most cells of the finest reach a search lays out per particle before it falls back to
+/// cells of the widest reach.
+const MAX_SMALL_CELLS_PER_PARTICLE: usize = 64;
+
 /// Axis-aligned box that the cell grid covers.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridBounds {
@@ -44,6 +48,15 @@ pub struct NeighbourSearch {
     h_near: Vec<f64>,
     /// (x, y, h) of `cell_particles`, in the same order.
     sorted: Vec<[f64; 3]>,
+    h_near_scratch: HNearScratch,
+}
+
+/// The running maximum's arrays, kept between steps.
+#[derive(Debug, Clone, Default)]
+struct HNearScratch {
+    own: Vec<f64>,
+    rows: Vec<f64>,
+    suffix: Vec<f64>,
 }
 
 /// What a search needs besides the positions and smoothing lengths: the largest smoothing
@@ -63,7 +76,8 @@ impl NeighbourSearch {
     /// cells its own reach can touch, found from the largest h near it: where sizes mix, a fine
     /// particle away from coarse ones scans a 5 × 5 block of small cells (about 2 candidates
     /// per neighbour) instead of 3 × 3 cells sized for the coarse particles (about 6). A
-    /// periodic axis too short for that block falls back to one cell per reach and 3 × 3 cells.
+    /// periodic axis too short for that block, or more than 64 small cells a particle, falls
+    /// back to one cell per reach and 3 × 3 cells.
     pub fn build(
         &mut self,
         x: &[f64],
@@ -97,11 +111,14 @@ impl NeighbourSearch {
         let rings = |width: f64| (widest / width).ceil() as usize;
         let (rx, ry) = (rings(self.cell_w), rings(self.cell_h));
         let fits = |periodic: bool, n: usize, r: usize| !periodic || n > 2 * r;
-        // Where sizes differ greatly (many levels), cells of the finest reach would far
-        // outnumber the particles: then the coarse grid is the cheaper one.
+        // Small cells cost a few passes over the grid a step. Six √2 buffers (the coarsest
+        // spacing 8 times the finest) in a 50 × 32 D domain lay out 17 of them a particle, and
+        // their coarse particles scan 33 short rows of them; 3 × 3 cells of the widest reach
+        // would hold about 3,900 candidates for a finest particle's 21 neighbours. Only a
+        // grid far beyond that (a few fine particles in a vast domain) falls back.
         let blocks = fits(periodicity.period_x > 0.0, self.nx, rx)
             && fits(periodicity.period_y > 0.0, self.ny, ry)
-            && self.nx * self.ny <= 8 * x.len() + 4096;
+            && self.nx * self.ny <= MAX_SMALL_CELLS_PER_PARTICLE * x.len() + 65_536;
         if blocks {
             self.largest_h_near(h, rx, ry);
             // Positions and h in cell order: the scan streams through them without indexing.
@@ -156,52 +173,29 @@ impl NeighbourSearch {
 
     /// For every cell, the largest h of the particles within (rx, ry) cells of it (a separable
     /// running maximum): a bound on h_j for every j that can be in reach of a particle there.
+    /// Each pass is [`window_max_of_rows`], O(cells) whatever the reach, so a deep hierarchy
+    /// (coarse particles 8 times the finest, 16 rings of small cells) costs no more per cell
+    /// than two levels.
     fn largest_h_near(&mut self, h: &[f64], rx: usize, ry: usize) {
         let (nx, ny) = (self.nx, self.ny);
         let p = self.periodicity;
-        let mut own = vec![0.0f64; nx * ny];
+        let HNearScratch { own, rows, suffix } = &mut self.h_near_scratch;
+        own.resize(nx * ny, 0.0);
+        let (cell_start, cell_particles) = (&self.cell_start, &self.cell_particles);
         own.par_iter_mut().enumerate().for_each(|(c, m)| {
-            let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-            *m = self.cell_particles[s..e]
+            let (s, e) = (cell_start[c] as usize, cell_start[c + 1] as usize);
+            *m = cell_particles[s..e]
                 .iter()
                 .map(|&j| h[j as usize])
                 .fold(0.0, f64::max);
         });
-        // Cells within r of c along an axis of n cells (wrapped where periodic; the caller
-        // ensures n > 2r there, so no cell comes twice).
-        let window = |c: usize, r: usize, n: usize, periodic: bool| {
-            let (c, r, n) = (c as i64, r as i64, n as i64);
-            (c - r..=c + r).filter_map(move |m| {
-                if periodic {
-                    Some(m.rem_euclid(n) as usize)
-                } else {
-                    (0..n).contains(&m).then_some(m as usize)
-                }
-            })
-        };
-        let mut along_x = vec![0.0f64; nx * ny];
-        along_x
-            .par_chunks_mut(nx)
-            .zip(own.par_chunks(nx))
-            .for_each(|(row, own)| {
-                for (cx, m) in row.iter_mut().enumerate() {
-                    *m = window(cx, rx, nx, p.period_x > 0.0)
-                        .map(|k| own[k])
-                        .fold(0.0, f64::max);
-                }
-            });
-        self.h_near.clear();
+        // Along x on the rows, then along y on the columns (the transposed rows).
+        rows.resize(nx * ny, 0.0);
+        window_max_of_rows(own, nx, rx, p.period_x > 0.0, rows, suffix);
+        transpose(rows, nx, own);
+        window_max_of_rows(own, ny, ry, p.period_y > 0.0, rows, suffix);
         self.h_near.resize(nx * ny, 0.0);
-        self.h_near
-            .par_chunks_mut(nx)
-            .enumerate()
-            .for_each(|(cy, row)| {
-                for (cx, m) in row.iter_mut().enumerate() {
-                    *m = window(cy, ry, ny, p.period_y > 0.0)
-                        .map(|k| along_x[k * nx + cx])
-                        .fold(0.0, f64::max);
-                }
-            });
+        transpose(rows, ny, &mut self.h_near);
     }
 
     /// Visit every particle j in the cells that (xi, yi) can reach with `reach` + h_j, h_j
@@ -413,6 +407,81 @@ impl NeighbourSearch {
     }
 }
 
+/// `out[c]` = the largest `row[k]` with |k − c| ≤ r (k wrapped where periodic, else only k in
+/// the row; 0 if none), for every row of `width` cells of `rows`: van Herk's and Gil and
+/// Werman's running maximum. The row, padded by r cells each side, is cut into blocks of
+/// 2r + 1; each window spans the end of one block and the start of the next, so it is the
+/// larger of one suffix maximum and one prefix maximum, whatever r. A maximum is one of its
+/// values, so the result is bitwise that of the direct one.
+fn window_max_of_rows(
+    rows: &[f64],
+    width: usize,
+    r: usize,
+    periodic: bool,
+    out: &mut [f64],
+    suffix: &mut Vec<f64>,
+) {
+    debug_assert!(!periodic || width > 2 * r, "a window wraps at most once");
+    let padded = width + 2 * r;
+    let count = rows.len() / width;
+    suffix.resize(count * padded, 0.0);
+    let block = 2 * r + 1;
+    out.par_chunks_mut(width)
+        .zip(rows.par_chunks(width))
+        .zip(suffix.par_chunks_mut(padded))
+        .for_each(|((out, row), suffix)| {
+            // Cell k of the padded row (no division: a periodic row is longer than 2r).
+            let at = |k: usize| -> f64 {
+                match k.checked_sub(r) {
+                    Some(i) if i < width => row[i],
+                    Some(i) if periodic => row[i - width],
+                    None if periodic => row[k + width - r],
+                    _ => 0.0,
+                }
+            };
+            let mut in_block = (padded - 1) % block;
+            for k in (0..padded).rev() {
+                let v = at(k);
+                suffix[k] = if k == padded - 1 || in_block == block - 1 {
+                    v
+                } else {
+                    suffix[k + 1].max(v)
+                };
+                in_block = if in_block == 0 {
+                    block - 1
+                } else {
+                    in_block - 1
+                };
+            }
+            // The prefix maximum runs along with the windows' ends.
+            let (mut prefix, mut in_block) = (0.0f64, 0);
+            for k in 0..padded {
+                let v = at(k);
+                prefix = if in_block == 0 { v } else { prefix.max(v) };
+                in_block = if in_block == block - 1 {
+                    0
+                } else {
+                    in_block + 1
+                };
+                if let Some(c) = (k + 1).checked_sub(block) {
+                    out[c] = suffix[c].max(prefix);
+                }
+            }
+        });
+}
+
+/// `to` = `from` transposed: `from` holds rows of `width`, `to` its columns as rows.
+fn transpose(from: &[f64], width: usize, to: &mut [f64]) {
+    let height = from.len() / width;
+    to.par_chunks_mut(height)
+        .enumerate()
+        .for_each(|(c, column)| {
+            for (r, v) in column.iter_mut().enumerate() {
+                *v = from[r * width + c];
+            }
+        });
+}
+
 fn neighbour_cell(c: usize, off: i64, n: usize, periodic: bool) -> usize {
     let k = c as i64 + off;
     if periodic {
@@ -498,6 +567,58 @@ mod tests {
             let t = 50.0 * rng(&mut seed);
             assert_eq!(ceil_positive(t), t.ceil() as i64, "{t}");
         }
+    }
+
+    /// The running maximum equals the direct one, bitwise, for any reach: wider than the row
+    /// where the axis is open, up to just under half of it where it wraps.
+    #[test]
+    fn window_max_is_the_direct_maximum() {
+        let mut seed = 3u64;
+        for width in [1usize, 2, 5, 17, 64] {
+            let rows: Vec<f64> = (0..3 * width)
+                .map(|_| {
+                    let v = rng(&mut seed);
+                    if v < 0.3 {
+                        0.0
+                    } else {
+                        v
+                    }
+                })
+                .collect();
+            for periodic in [false, true] {
+                let widest = if periodic { (width - 1) / 2 } else { width + 3 };
+                for r in 0..=widest {
+                    let (mut out, mut suffix) = (vec![0.0; rows.len()], vec![]);
+                    window_max_of_rows(&rows, width, r, periodic, &mut out, &mut suffix);
+                    for (row, got) in rows.chunks(width).zip(out.chunks(width)) {
+                        for c in 0..width {
+                            let (c, r, w) = (c as i64, r as i64, width as i64);
+                            let want = (c - r..=c + r)
+                                .filter_map(|k| {
+                                    if periodic {
+                                        Some(row[k.rem_euclid(w) as usize])
+                                    } else {
+                                        (0..w).contains(&k).then(|| row[k as usize])
+                                    }
+                                })
+                                .fold(0.0, f64::max);
+                            assert_eq!(
+                                got[c as usize].to_bits(),
+                                want.to_bits(),
+                                "{width} {periodic} {r} {c}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let from: Vec<f64> = (0..12).map(|v| v as f64).collect();
+        let mut to = vec![0.0; 12];
+        transpose(&from, 4, &mut to);
+        assert_eq!(
+            to,
+            [0.0, 4.0, 8.0, 1.0, 5.0, 9.0, 2.0, 6.0, 10.0, 3.0, 7.0, 11.0]
+        );
     }
 
     /// Every j with |x_i − x_j| < h_i + h_j (minimum image), by brute force, sorted.
@@ -602,6 +723,47 @@ mod tests {
             total += pairs.of(i).len();
         }
         assert_eq!(pairs.len(), total);
+    }
+
+    /// Four levels in a box (h from 0.01 to 0.08, the ratio of six √2 buffers): more cells
+    /// than the search once allowed, still scanned as blocks of small cells, pairs as by brute
+    /// force.
+    #[test]
+    fn a_deep_hierarchy_scans_small_cells() {
+        let mut s = 0xD1CEu64;
+        let n = 3000;
+        let x: Vec<f64> = (0..n).map(|_| 3.0 * rng(&mut s)).collect();
+        let y: Vec<f64> = (0..n).map(|_| 2.0 * rng(&mut s)).collect();
+        let h: Vec<f64> = (0..n)
+            .map(|i| {
+                let r = ((x[i] - 1.5).powi(2) + (y[i] - 1.0).powi(2)).sqrt();
+                0.01 * 2f64.powi((r / 0.3).floor().min(3.0) as i32)
+            })
+            .collect();
+        let p = Periodicity {
+            x_min: 0.0,
+            period_x: 0.0,
+            y_min: 0.0,
+            period_y: 2.0,
+        };
+        let grid = SearchGrid {
+            h_max: 0.08,
+            bounds: GridBounds {
+                x_min: 0.0,
+                x_max: 3.0,
+                y_min: 0.0,
+                y_max: 2.0,
+            },
+            periodicity: p,
+        };
+        let mut search = NeighbourSearch::default();
+        assert!(search.grid(&x, &y, &h, grid), "blocks of small cells");
+        assert!(search.nx * search.ny > 8 * n + 4096);
+        let mut pairs = PairTable::default();
+        search.build(&x, &y, &h, grid, &mut pairs);
+        for i in 0..n {
+            assert_pairs_of(&pairs, p, &x, &y, &h, i);
+        }
     }
 
     /// The pairs of a whole multi-resolution scene (walls, strips, two sizes, buffer pairs),
