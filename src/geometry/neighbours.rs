@@ -725,6 +725,28 @@ mod tests {
         assert_eq!(pairs.len(), total);
     }
 
+    /// The 3 × 2 box of these tests, periodic in y, as a search sees it.
+    fn box_periodic_in_y(h_max: f64) -> (Periodicity, SearchGrid) {
+        let p = Periodicity {
+            x_min: 0.0,
+            period_x: 0.0,
+            y_min: 0.0,
+            period_y: 2.0,
+        };
+        let bounds = GridBounds {
+            x_min: 0.0,
+            x_max: 3.0,
+            y_min: 0.0,
+            y_max: 2.0,
+        };
+        let grid = SearchGrid {
+            h_max,
+            bounds,
+            periodicity: p,
+        };
+        (p, grid)
+    }
+
     /// Four levels in a box (h from 0.01 to 0.08, the ratio of six √2 buffers): more cells
     /// than the search once allowed, still scanned as blocks of small cells, pairs as by brute
     /// force.
@@ -740,22 +762,7 @@ mod tests {
                 0.01 * 2f64.powi((r / 0.3).floor().min(3.0) as i32)
             })
             .collect();
-        let p = Periodicity {
-            x_min: 0.0,
-            period_x: 0.0,
-            y_min: 0.0,
-            period_y: 2.0,
-        };
-        let grid = SearchGrid {
-            h_max: 0.08,
-            bounds: GridBounds {
-                x_min: 0.0,
-                x_max: 3.0,
-                y_min: 0.0,
-                y_max: 2.0,
-            },
-            periodicity: p,
-        };
+        let (p, grid) = box_periodic_in_y(0.08);
         let mut search = NeighbourSearch::default();
         assert!(search.grid(&x, &y, &h, grid), "blocks of small cells");
         assert!(search.nx * search.ny > 8 * n + 4096);
@@ -809,22 +816,7 @@ mod tests {
         let x: Vec<f64> = (0..n).map(|_| 4.0 * rng(&mut s) - 0.5).collect();
         let y: Vec<f64> = (0..n).map(|_| 2.0 * rng(&mut s)).collect();
         let h: Vec<f64> = (0..n).map(|i| regions(i, x[i], y[i])).collect();
-        let p = Periodicity {
-            x_min: 0.0,
-            period_x: 0.0,
-            y_min: 0.0,
-            period_y: 2.0,
-        };
-        let grid = SearchGrid {
-            h_max: 0.14,
-            bounds: GridBounds {
-                x_min: 0.0,
-                x_max: 3.0,
-                y_min: 0.0,
-                y_max: 2.0,
-            },
-            periodicity: p,
-        };
+        let (p, grid) = box_periodic_in_y(0.14);
         let mut search = NeighbourSearch::default();
         let mut pairs = PairTable::default();
         search.build(&x, &y, &h, grid, &mut pairs);
