@@ -439,32 +439,22 @@ fn window_max_of_rows(
                     _ => 0.0,
                 }
             };
-            let mut in_block = (padded - 1) % block;
-            for k in (0..padded).rev() {
-                let v = at(k);
-                suffix[k] = if k == padded - 1 || in_block == block - 1 {
-                    v
-                } else {
-                    suffix[k + 1].max(v)
-                };
-                in_block = if in_block == 0 {
-                    block - 1
-                } else {
-                    in_block - 1
-                };
+            // Both maxima start afresh at each block's start (the values are ≥ 0).
+            for (start, block_suffix) in (0..padded).step_by(block).zip(suffix.chunks_mut(block)) {
+                let mut largest = 0.0f64;
+                for (o, m) in block_suffix.iter_mut().enumerate().rev() {
+                    largest = largest.max(at(start + o));
+                    *m = largest;
+                }
             }
-            // The prefix maximum runs along with the windows' ends.
-            let (mut prefix, mut in_block) = (0.0f64, 0);
-            for k in 0..padded {
-                let v = at(k);
-                prefix = if in_block == 0 { v } else { prefix.max(v) };
-                in_block = if in_block == block - 1 {
-                    0
-                } else {
-                    in_block + 1
-                };
-                if let Some(c) = (k + 1).checked_sub(block) {
-                    out[c] = suffix[c].max(prefix);
+            // The window of cell c is padded cells c ..= c + 2r; the prefix runs to its end.
+            for start in (0..padded).step_by(block) {
+                let mut prefix = 0.0f64;
+                for k in start..(start + block).min(padded) {
+                    prefix = prefix.max(at(k));
+                    if let Some(c) = (k + 1).checked_sub(block) {
+                        out[c] = suffix[c].max(prefix);
+                    }
                 }
             }
         });
