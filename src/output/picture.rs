@@ -4,6 +4,7 @@
 
 use crate::geometry::NeighbourSearch;
 use crate::kernel::WendlandC2;
+use crate::multiresolution::{BufferZone, RoundedRect};
 use crate::particles::Kind;
 use crate::solver::Simulation;
 use plotters::prelude::*;
@@ -25,6 +26,45 @@ fn diverging(s: f64) -> RGBColor {
         (1.0 - 0.25 * s, 1.0 - 0.8 * s, 1.0 - 0.85 * s)
     };
     RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
+}
+
+/// Pixels between the dots of a buffer's outline where outlines run far apart (the seed's
+/// Fig. 3(b)). Dots are 3 pixels wide where they come at least 6 pixels apart, single pixels
+/// where closer.
+const WIDE_DOT_PITCH: f64 = 8.0;
+
+/// Each buffer's two sides, coarse (its outline) and fine.
+fn buffer_outlines(buffers: &[BufferZone]) -> Vec<RoundedRect> {
+    buffers
+        .iter()
+        .flat_map(|b| [b.outline, b.fine_side()])
+        .collect()
+}
+
+/// Pixels between dots along the outlines. Where two outlines run closer than twice the wide
+/// pitch (narrow buffers, nested tightly, in a large domain's picture), dots that far apart
+/// fill the band between them like a lattice and no line can be read: the dots then come at
+/// half the smallest gap, down to 3 pixels, and are single pixels.
+fn dot_pitch(outlines: &[RoundedRect], pixels_per_unit: f64) -> f64 {
+    let mut gap = f64::INFINITY;
+    for (i, a) in outlines.iter().enumerate() {
+        for b in &outlines[i + 1..] {
+            for d in [
+                a.x_min - b.x_min,
+                a.x_max - b.x_max,
+                a.y_min - b.y_min,
+                a.y_max - b.y_max,
+            ] {
+                let px = d.abs() * pixels_per_unit;
+                // Outlines that coincide (a buffer's fine side on the next one's outline) are
+                // one line.
+                if px >= 1.0 {
+                    gap = gap.min(px);
+                }
+            }
+        }
+    }
+    (0.5 * gap).clamp(3.0, WIDE_DOT_PITCH)
 }
 
 /// Interpolated vorticity at points, from the cell grid of the particles.
@@ -133,12 +173,15 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
         ))?;
     }
     // Buffers, dotted like the seed's Fig. 3(b): the outer outline and the fine side.
-    for b in &sim.regions().buffers {
-        for rect in [b.outline, b.fine_side()] {
-            let perimeter = 2.0 * (rect.x_max - rect.x_min + rect.y_max - rect.y_min);
-            let dots = (perimeter * ppu / 8.0) as usize;
-            for [x, y] in rect.outline(dots) {
+    let outlines = buffer_outlines(&sim.regions().buffers);
+    let pitch = dot_pitch(&outlines, ppu);
+    for rect in &outlines {
+        let perimeter = 2.0 * (rect.x_max - rect.x_min + rect.y_max - rect.y_min);
+        for [x, y] in rect.outline((perimeter * ppu / pitch) as usize) {
+            if pitch >= 6.0 {
                 area.draw(&Circle::new((x, y), 1, ShapeStyle::from(&BLACK).filled()))?;
+            } else {
+                area.draw_pixel((x, y), &BLACK)?;
             }
         }
     }
@@ -338,4 +381,46 @@ fn draw_error_vs_time(
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::multiresolution::Regions;
+    use crate::scene::Scene;
+
+    /// The pitch of a scene's picture, and the smallest gap between two of its outlines.
+    fn pitch_and_gap(scene: &Scene) -> (f64, f64) {
+        let outlines = buffer_outlines(&Regions::from_scene(scene).buffers);
+        let ppu = pixels_per_unit(scene.domain.width(), scene.domain.height());
+        let gap = scene
+            .buffers
+            .iter()
+            .map(|b| b.width)
+            .fold(f64::MAX, f64::min)
+            * ppu;
+        (dot_pitch(&outlines, ppu), gap)
+    }
+
+    #[test]
+    fn the_seeds_buffer_is_dotted_like_its_figure() {
+        let (pitch, _) = pitch_and_gap(&Scene::load("seed").unwrap());
+        assert_eq!(pitch, WIDE_DOT_PITCH);
+    }
+
+    #[test]
+    fn narrow_nested_buffers_get_dots_closer_than_their_gaps() {
+        // Six buffers, the narrowest 0.3 D wide in a 50 × 32 D picture: 6.6 pixels.
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/examples/scenes/re100-unconfined-wall28.toml"
+        );
+        let (pitch, gap) = pitch_and_gap(&Scene::load(path).unwrap());
+        assert!(
+            gap < 2.0 * WIDE_DOT_PITCH,
+            "the case needs close lines: {gap} px"
+        );
+        assert!(pitch <= 0.5 * gap + 1e-9, "pitch {pitch} px, gap {gap} px");
+        assert!(pitch >= 3.0);
+    }
 }
