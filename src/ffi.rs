@@ -23,6 +23,7 @@ use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use std::ptr::NonNull;
 
 /// Major version of the C ABI (the crate's major version).
 pub const KARMAN_VERSION_MAJOR: u32 = 0;
@@ -173,23 +174,23 @@ unsafe fn sim_ref<'a>(sim: *const KarmanSimulation) -> Result<&'a KarmanSimulati
     unsafe { sim.as_ref() }.ok_or_else(|| Failure::null("sim"))
 }
 
-unsafe fn write_out<T>(out: *mut T, value: T) {
-    // SAFETY: checked non-null by the caller of this helper; the C caller promises validity.
-    unsafe { out.write(value) }
+/// An output argument: NULL is an error naming it; otherwise the C caller promises storage
+/// for one `T` to write to (the pointer is checked before anything is written, so that a
+/// call with one NULL among several outputs writes none of them).
+fn out_arg<T>(out: *mut T, what: &str) -> Result<NonNull<T>, Failure> {
+    NonNull::new(out).ok_or_else(|| Failure::null(what))
 }
 
 unsafe fn create_into(
     out: *mut *mut KarmanSimulation,
     scene: impl FnOnce() -> Result<Scene, Failure>,
 ) -> Result<(), Failure> {
-    if out.is_null() {
-        return Err(Failure::null("out"));
-    }
+    let out = out_arg(out, "out")?;
     let scene = scene()?;
     let sim = Simulation::new(&scene)?;
     let handle = Box::into_raw(Box::new(KarmanSimulation { sim }));
-    // SAFETY: out checked non-null.
-    unsafe { write_out(out, handle) };
+    // SAFETY: non-null; the caller promises storage for a pointer.
+    unsafe { out.write(handle) };
     Ok(())
 }
 
@@ -405,12 +406,10 @@ pub unsafe extern "C" fn karman_get_force(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if fx.is_null() || fy.is_null() {
-            return Err(Failure::null("fx or fy"));
-        }
+        let (fx, fy) = (out_arg(fx, "fx")?, out_arg(fy, "fy")?);
         let f = s.sim.force();
-        write_out(fx, f.fx);
-        write_out(fy, f.fy);
+        fx.write(f.fx);
+        fy.write(f.fy);
         Ok(())
     })
 }
@@ -428,12 +427,10 @@ pub unsafe extern "C" fn karman_get_coefficients(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if cd.is_null() || cl.is_null() {
-            return Err(Failure::null("cd or cl"));
-        }
+        let (cd, cl) = (out_arg(cd, "cd")?, out_arg(cl, "cl")?);
         let f = s.sim.force();
-        write_out(cd, f.cd);
-        write_out(cl, f.cl);
+        cd.write(f.cd);
+        cl.write(f.cl);
         Ok(())
     })
 }
@@ -449,10 +446,7 @@ pub unsafe extern "C" fn karman_get_time(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if time.is_null() {
-            return Err(Failure::null("time"));
-        }
-        write_out(time, s.sim.time());
+        out_arg(time, "time")?.write(s.sim.time());
         Ok(())
     })
 }
@@ -468,10 +462,7 @@ pub unsafe extern "C" fn karman_get_particle_count(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if count.is_null() {
-            return Err(Failure::null("count"));
-        }
-        write_out(count, s.sim.fluid_count());
+        out_arg(count, "count")?.write(s.sim.fluid_count());
         Ok(())
     })
 }
@@ -487,10 +478,7 @@ pub unsafe extern "C" fn karman_get_probe_count(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if count.is_null() {
-            return Err(Failure::null("count"));
-        }
-        write_out(count, s.sim.scene().probes.len());
+        out_arg(count, "count")?.write(s.sim.scene().probes.len());
         Ok(())
     })
 }
@@ -507,9 +495,7 @@ pub unsafe extern "C" fn karman_get_probe(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if out.is_null() {
-            return Err(Failure::null("out"));
-        }
+        let out = out_arg(out, "out")?;
         let probes = &s.sim.scene().probes;
         let Some(p) = probes.get(index) else {
             return Err(Failure::invalid(format!(
@@ -518,15 +504,12 @@ pub unsafe extern "C" fn karman_get_probe(
             )));
         };
         let v = s.sim.probe(p.x, p.y);
-        write_out(
-            out,
-            KarmanProbeValues {
-                vorticity: v.vorticity,
-                u: v.u,
-                v: v.v,
-                p: v.p,
-            },
-        );
+        out.write(KarmanProbeValues {
+            vorticity: v.vorticity,
+            u: v.u,
+            v: v.v,
+            p: v.p,
+        });
         Ok(())
     })
 }
@@ -574,11 +557,9 @@ pub unsafe extern "C" fn karman_save_state(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let s = sim_ref(sim)?;
-        if out.is_null() {
-            return Err(Failure::null("out"));
-        }
+        let out = out_arg(out, "out")?;
         let state = s.sim.save_state();
-        write_out(out, Box::into_raw(Box::new(KarmanState { state })));
+        out.write(Box::into_raw(Box::new(KarmanState { state })));
         Ok(())
     })
 }
@@ -674,11 +655,9 @@ pub unsafe extern "C" fn karman_state_serialize(
 ) -> KarmanStatus {
     guard(|| unsafe {
         let st = state.as_ref().ok_or_else(|| Failure::null("state"))?;
-        if size.is_null() {
-            return Err(Failure::null("size"));
-        }
+        let size = out_arg(size, "size")?;
         let bytes = state_to_bytes(&st.state);
-        write_out(size, bytes.len());
+        size.write(bytes.len());
         if buffer.is_null() {
             return Ok(());
         }
@@ -711,12 +690,10 @@ pub unsafe extern "C" fn karman_state_deserialize(
         if buffer.is_null() {
             return Err(Failure::null("buffer"));
         }
-        if out.is_null() {
-            return Err(Failure::null("out"));
-        }
+        let out = out_arg(out, "out")?;
         let bytes = std::slice::from_raw_parts(buffer, size);
         let state: State = state_from_bytes(bytes).map_err(Failure::invalid)?;
-        write_out(out, Box::into_raw(Box::new(KarmanState { state })));
+        out.write(Box::into_raw(Box::new(KarmanState { state })));
         Ok(())
     })
 }

@@ -122,6 +122,14 @@ fn bad_arguments_are_rejected_and_change_nothing() {
             KARMAN_NULL_POINTER
         );
         assert!(last_error().contains("NULL"));
+        // One NULL among two outputs: the error names it, and the other is not written.
+        let mut cd = -7.0;
+        assert_eq!(
+            karman_get_coefficients(sim, &mut cd, ptr::null_mut()),
+            KARMAN_NULL_POINTER
+        );
+        assert_eq!(last_error(), "cl is NULL");
+        assert_eq!(cd, -7.0);
         assert_eq!(time(sim), t);
         assert_eq!(force(sim), before);
         // Creating: bad scenes.
