@@ -402,6 +402,24 @@ fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
     }
 }
 
+/// `re100-clean-lift.toml`, the scene for coupled studies that read the lift, is
+/// `re100-unconfined-wall20.toml` with the density correction by the positions and nothing else
+/// changed: the figures measured for the pair (docs/validation.md) hold for it.
+#[test]
+fn the_clean_lift_scene_is_the_wall20_scene_with_the_position_correction() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
+    let wall20 = Scene::from_file(&dir.join("re100-unconfined-wall20.toml")).unwrap();
+    let clean = Scene::from_file(&dir.join("re100-clean-lift.toml")).unwrap();
+    assert_eq!(clean.name, "re100-clean-lift");
+    let with_option = wall20
+        .with_overrides(&["solver.density_correction=\"positions\"".into()])
+        .unwrap();
+    assert_ne!(with_option.solver, wall20.solver);
+    let mut same = clean.clone();
+    same.name = with_option.name.clone();
+    assert_eq!(same, with_option);
+}
+
 /// `re100-unconfined-wall28.toml`, 28.3 particles per diameter at the wall, moves the built-in
 /// scene's first buffer out to make room for three more inside it: its two outer buffers, and
 /// all else but the spacing and the buffers (K among it, since the coarse cells follow the
