@@ -373,18 +373,23 @@ fn re100_unconfined_scene_is_coarse_far_away_and_steps_stably() {
     assert_steps_stably(&mut sim, 10);
 }
 
+/// A scene file of `examples/scenes`.
+fn example_scene(file: &str) -> Scene {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
+    Scene::from_file(&dir.join(file)).unwrap()
+}
+
 /// The near-wall refinements of `re100-unconfined` in `examples/scenes` (docs/validation.md)
 /// are that scene with finer particles at the cylinder and buffers added inside its three:
 /// the far field the same to the last value, so the runs differ only near the wall.
 #[test]
 fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
     let base = Scene::load("re100-unconfined").unwrap();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
     for (file, spacing, added) in [
         ("re100-unconfined-wall14.toml", 0.0707107, 1),
         ("re100-unconfined-wall20.toml", 0.05, 2),
     ] {
-        let scene = Scene::from_file(&dir.join(file)).unwrap();
+        let scene = example_scene(file);
         assert_eq!(scene.particles.spacing, spacing, "{file}");
         assert_eq!(scene.buffers[added..], base.buffers[..], "{file}");
         assert!(
@@ -407,9 +412,8 @@ fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
 /// changed: the figures measured for the pair (docs/validation.md) hold for it.
 #[test]
 fn the_clean_lift_scene_is_the_wall20_scene_with_the_position_correction() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
-    let wall20 = Scene::from_file(&dir.join("re100-unconfined-wall20.toml")).unwrap();
-    let clean = Scene::from_file(&dir.join("re100-clean-lift.toml")).unwrap();
+    let wall20 = example_scene("re100-unconfined-wall20.toml");
+    let clean = example_scene("re100-clean-lift.toml");
     assert_eq!(clean.name, "re100-clean-lift");
     let with_option = wall20
         .with_overrides(&["solver.density_correction=\"positions\"".into()])
@@ -427,8 +431,7 @@ fn the_clean_lift_scene_is_the_wall20_scene_with_the_position_correction() {
 #[test]
 fn the_finest_near_wall_refinement_keeps_the_far_field() {
     let base = Scene::load("re100-unconfined").unwrap();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes");
-    let scene = Scene::from_file(&dir.join("re100-unconfined-wall28.toml")).unwrap();
+    let scene = example_scene("re100-unconfined-wall28.toml");
     assert_eq!(scene.particles.spacing, 0.0353553);
     assert_eq!(scene.buffers.len(), 6);
     assert_eq!(scene.buffers[4..], base.buffers[1..]);
