@@ -98,10 +98,13 @@ impl Mode {
     }
 }
 
+/// The parameters as the importer set them. `re` and `d_small` are `None` until set: then the
+/// scene's own `fluid.re` and `particles.spacing` are run, so that a scene chosen by name or
+/// file runs as its file says (the start values 1000 and 0.1 are those of the default scene).
 #[derive(Debug, Clone, PartialEq)]
 struct Parameters {
-    re: f64,
-    d_small: f64,
+    re: Option<f64>,
+    d_small: Option<f64>,
     vtk_interval: f64,
     multiresolution: bool,
     scene: CString,
@@ -111,8 +114,8 @@ struct Parameters {
 impl Default for Parameters {
     fn default() -> Self {
         Parameters {
-            re: 1000.0,
-            d_small: 0.1,
+            re: None,
+            d_small: None,
             vtk_interval: 0.0,
             multiresolution: true,
             scene: CString::new(crate::scene::builtin::DEFAULT).unwrap(),
@@ -209,6 +212,30 @@ impl Instance {
         ))
     }
 
+    /// Re or d_small as it is run: the built simulation's; before the build, the value set, or
+    /// else the scene's own (the start value if the scene cannot be read yet).
+    fn scene_value(&self, r: fmi2ValueReference) -> f64 {
+        let of = |scene: &Scene| {
+            if r == vr::RE {
+                scene.fluid.re
+            } else {
+                scene.particles.spacing
+            }
+        };
+        if let Some(sim) = &self.sim {
+            return of(sim.scene());
+        }
+        let set = if r == vr::RE {
+            self.params.re
+        } else {
+            self.params.d_small
+        };
+        // The fallback is the start value of the model description (the default scene's).
+        let start = if r == vr::RE { 1000.0 } else { 0.1 };
+        set.or_else(|| self.resolve_scene().ok().as_ref().map(of))
+            .unwrap_or(start)
+    }
+
     /// Build the simulation from the parameters and the inputs.
     fn build(&mut self) -> Result<(), String> {
         if self.sim.is_some() {
@@ -219,11 +246,17 @@ impl Instance {
             // One resolution: the scene without its buffers, every particle of diameter d_small.
             scene.buffers.clear();
         }
+        let overrides: Vec<String> = [
+            self.params.re.map(|re| format!("fluid.re={re:?}")),
+            self.params
+                .d_small
+                .map(|d| format!("particles.spacing={d:?}")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
         let scene = scene
-            .with_overrides(&[
-                format!("fluid.re={:?}", self.params.re),
-                format!("particles.spacing={:?}", self.params.d_small),
-            ])
+            .with_overrides(&overrides)
             .map_err(|e| e.to_string())?;
         let mut sim = Simulation::new(&scene).map_err(|e| e.to_string())?;
         if sim.scene().inflow.is_some() {
@@ -658,8 +691,8 @@ pub unsafe extern "C" fn fmi2GetReal(
                     vr::FRAME_AX => inst.inputs[2],
                     vr::FRAME_AY => inst.inputs[3],
                     vr::FX | vr::FY | vr::CD | vr::CL | vr::PROBE_VORTICITY => inst.output_real(*r),
-                    vr::RE => inst.params.re,
-                    vr::D_SMALL => inst.params.d_small,
+                    vr::RE => inst.scene_value(vr::RE),
+                    vr::D_SMALL => inst.scene_value(vr::D_SMALL),
                     vr::VTK_INTERVAL => inst.params.vtk_interval,
                     _ => return unknown(inst, "fmi2GetReal", *r),
                 };
@@ -813,8 +846,8 @@ pub unsafe extern "C" fn fmi2SetReal(
                             ));
                         }
                         match r {
-                            vr::RE => inst.params.re = x,
-                            vr::D_SMALL => inst.params.d_small = x,
+                            vr::RE => inst.params.re = Some(x),
+                            vr::D_SMALL => inst.params.d_small = Some(x),
                             _ => inst.params.vtk_interval = x,
                         }
                     }

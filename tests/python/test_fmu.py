@@ -201,6 +201,27 @@ def test_multiresolution_switches_the_seed_scenes_buffers():
     assert abs(counts[False] - 29700) < 0.05 * 29700, counts
 
 
+def test_a_scene_runs_its_own_re_and_spacing_unless_they_are_set():
+    # small.toml says re = 100 and spacing = 0.1; the parameters' start values are the default
+    # scene's (1000, 0.1). Not set, the scene's own are run, and read back as run.
+    s = Slave()
+    s.params = {"scene": "small.toml"}
+    s.initialize()
+    assert (s.real("Re"), s.real("d_small")) == (100.0, 0.1)
+    own = s.fmu.getInteger([s.vr["particle_count"]])[0]
+    s.step(0.01)
+    assert math.isfinite(s.real("Cd"))
+    s.close()
+    # Set, they override the scene's.
+    s = Slave(Re=250.0, d_small=0.125).initialize()
+    assert (s.real("Re"), s.real("d_small")) == (250.0, 0.125)
+    coarse = s.fmu.getInteger([s.vr["particle_count"]])[0]
+    assert coarse < 0.8 * own, (coarse, own)
+    s.step(0.01)
+    assert math.isfinite(s.real("Cd"))
+    s.close()
+
+
 def test_wrong_state_and_bad_values_are_rejected():
     s = Slave()
     try:
