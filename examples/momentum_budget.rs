@@ -2,7 +2,7 @@
 //! inflow and a cross-section downstream equal the force measured on the cylinder?
 //!
 //!     cargo run --release --example momentum_budget -- SCENE T_START T_END [key.path=value ...]
-//!     cargo run --release --example momentum_budget -- re100 20 30 fluid.re=40.0 \
+//!     cargo run --release --example momentum_budget -- re100-compact 20 30 fluid.re=40.0 \
 //!         domain.x_max=14.0 inflow.kick.v=0.0
 //!
 //! In a domain periodic in y with inflow and outflow in x, the momentum flux through a full

@@ -25,7 +25,7 @@ fn last_error() -> String {
 fn small() -> *mut KarmanSimulation {
     let owned: Vec<CString> = SMALL.iter().map(|s| CString::new(*s).unwrap()).collect();
     let ptrs: Vec<*const c_char> = owned.iter().map(|s| s.as_ptr()).collect();
-    let name = CString::new("re100").unwrap();
+    let name = CString::new("re100-compact").unwrap();
     let mut sim = ptr::null_mut();
     let st =
         unsafe { karman_create_with_overrides(name.as_ptr(), ptrs.as_ptr(), ptrs.len(), &mut sim) };

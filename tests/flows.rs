@@ -196,7 +196,7 @@ fn mass_bookkeeping_with_inflow_and_outflow() {
 /// and plausible once the impulsive start has passed.
 #[test]
 fn short_cylinder_run_is_stable_with_plausible_drag() {
-    let scene = Scene::load("re100")
+    let scene = Scene::load("re100-compact")
         .unwrap()
         .with_overrides(&[
             "domain.x_min=-4.0".into(),

@@ -407,19 +407,19 @@ fn near_wall_refinements_of_re100_unconfined_change_only_the_inner_levels() {
     }
 }
 
-/// `re100-clean-lift.toml`, the scene for coupled studies that read the lift, is
-/// `re100-unconfined-wall20.toml` with the density correction by the positions and nothing else
-/// changed: the figures measured for the pair (docs/validation.md) hold for it.
+/// The built-in `re100`, the validation case at Re = 100 with a lift clean enough for a coupled
+/// structure, is `re100-unconfined-wall20.toml` with the density correction by the positions and
+/// nothing else changed: the figures measured for the pair (docs/validation.md) hold for it.
 #[test]
-fn the_clean_lift_scene_is_the_wall20_scene_with_the_position_correction() {
+fn the_built_in_re100_is_the_wall20_scene_with_the_position_correction() {
     let wall20 = example_scene("re100-unconfined-wall20.toml");
-    let clean = example_scene("re100-clean-lift.toml");
-    assert_eq!(clean.name, "re100-clean-lift");
+    let re100 = Scene::load("re100").unwrap();
+    assert_eq!(re100.name, "re100");
     let with_option = wall20
         .with_overrides(&["solver.density_correction=\"positions\"".into()])
         .unwrap();
     assert_ne!(with_option.solver, wall20.solver);
-    let mut same = clean.clone();
+    let mut same = re100.clone();
     same.name = with_option.name.clone();
     assert_eq!(same, with_option);
 }

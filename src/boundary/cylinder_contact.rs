@@ -9,7 +9,7 @@
 //! few steps of relaxation can stop — the rear vortex of the inflow jump to 3 U — slips between
 //! the rings into the empty core, where nothing can bring it back. In ordinary runs the first
 //! fluid layer sits half a spacing off the surface and the rule all but never fires (9 times
-//! in the `seed` case's 10,000 steps of 17,900 particles, never in `re100`'s). Every contact is
+//! in the `seed` case's 10,000 steps of 17,900 particles, never in `re100-compact`'s). Every contact is
 //! counted (`wall_contacts` in the run's totals and `summary.json`), and the momentum taken
 //! from the fluid goes into the force on the cylinder, so the exchange stays exact.
 
@@ -94,7 +94,7 @@ mod tests {
     /// momentum booked; particles outside are not touched.
     #[test]
     fn a_particle_inside_is_put_back_on_the_surface() {
-        let scene = Scene::load("re100").unwrap();
+        let scene = Scene::load("re100-compact").unwrap();
         let (ps, layout, _) = build_initial_particles(&scene);
         let n = ps.len();
         let (mut xs, mut ys) = (ps.x.clone(), ps.y.clone());

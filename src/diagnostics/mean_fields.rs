@@ -343,12 +343,12 @@ mod tests {
         std::fs::remove_dir_all(dir).unwrap();
     }
 
-    /// A linear pressure p = 0.1 x + 2 over re100's initial particles, the particles reversed
+    /// A linear pressure p = 0.1 x + 2 over re100-compact's initial particles, the particles reversed
     /// between the two steps: every ring particle's mean and Cp are those of its own position,
     /// the angles run from the front (0°) over the side y > 0 (+90°) to the base (±180°).
     #[test]
     fn surface_pressure_follows_each_ring_particle() {
-        let scene = Scene::load("re100").unwrap();
+        let scene = Scene::load("re100-compact").unwrap();
         let (mut ps, _, _) = build_initial_particles(&scene);
         let cyl = scene.cylinder.clone().unwrap();
         let d = scene.particles.spacing;

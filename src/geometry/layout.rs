@@ -270,7 +270,7 @@ mod tests {
     #[test]
     fn staggered_inflow_rows_keep_the_strip_and_spread_their_offsets() {
         let small = |staggered: bool| {
-            Scene::load("re100")
+            Scene::load("re100-compact")
                 .unwrap()
                 .with_overrides(&[
                     "domain.x_min=-2.0".into(),

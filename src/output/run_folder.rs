@@ -220,7 +220,7 @@ mod tests {
     /// window gives its own; bad windows and folders are refused with their reason.
     #[test]
     fn a_run_folder_gives_back_its_summary_figures() {
-        let scene = Scene::load("re100")
+        let scene = Scene::load("re100-compact")
             .and_then(|s| {
                 s.with_overrides(&[
                     "particles.spacing=0.25".into(),

@@ -6,6 +6,7 @@ pub const NAMES: &[&str] = &[
     "seed-single",
     "seed-4-levels",
     "re100",
+    "re100-compact",
     "re100-unconfined",
     "taylor-green",
     "poiseuille",
@@ -21,6 +22,7 @@ pub fn text(name: &str) -> Option<&'static str> {
         "seed-single" => SEED_SINGLE,
         "seed-4-levels" => SEED_4_LEVELS,
         "re100" => RE100,
+        "re100-compact" => RE100_COMPACT,
         "re100-unconfined" => RE100_UNCONFINED,
         "taylor-green" => TAYLOR_GREEN,
         "poiseuille" => POISEUILLE,
@@ -166,9 +168,11 @@ macro_rules! re100_case {
     (
         x: [$x_min:literal, $x_max:literal],
         y: [$y_min:literal, $y_max:literal],
+        spacing: $spacing:literal,
         t_end: $t_end:literal,
         snapshot: $snapshot:literal,
-        analysis_start: $analysis_start:literal $(,)?
+        analysis_start: $analysis_start:literal,
+        solver: $solver:literal $(,)?
     ) => {
         concat!(
             r#"
@@ -192,7 +196,9 @@ x_boundary = "inflow-outflow"
 y_boundary = "periodic"
 
 [particles]
-spacing = 0.1
+spacing = "#,
+            $spacing,
+            r#"
 h_factor = 1.3
 
 [cylinder]
@@ -224,7 +230,9 @@ cfl = 0.25
 [solver]
 iterations = 10
 shifting = 2.0
-
+"#,
+            $solver,
+            r#"
 [[probes]]
 x = 10.0
 y = 0.0
@@ -245,45 +253,11 @@ start = "#,
     };
 }
 
-const RE100: &str = concat!(
-    r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167 and
-# mean Cd = 1.32-1.35 (unconfined). Domain height 12 D (blockage 1/12), 10 particles per
-# diameter, inflow 6 D upstream, outflow 18 D downstream, periodic in y. The domain raises
-# mean Cd by about half of its +16 %; within 10 % of 1.33 (measured 1.41-1.44) it takes
-# 24 D height and the inflow 12 D upstream: --set domain.y_min=-12 --set domain.y_max=12
-# --set domain.x_min=-12 (--set particles.spacing=0.1414 halves the cost for about the same drag),
-# with --t-end 100 --set analysis.start=60; or `re100-unconfined`, 50 x 32 D through nested
-# buffers at a fifth of the fine particles (mean Cd 1.44). See docs/validation.md.
-name = "re100"
-"#,
-    re100_case!(
-        x: ["-6.0", "18.0"],
-        y: ["-6.0", "6.0"],
-        t_end: "80.0",
-        snapshot: "50.0",
-        analysis_start: "40.0",
-    )
-);
-
-const RE100_UNCONFINED: &str = concat!(
-    r#"# Cylinder at Re = 100 in a domain of low blockage, made affordable by nested buffers:
-# 50 x 32 D (blockage 1/32), inflow 20 D upstream, outflow 30 D downstream, periodic in y.
-# Particles of diameter 0.1 (10 per diameter) near the cylinder, then 0.1414, 0.2 and 0.2828
-# outwards; the three buffers' outer outlines are x in [-3, 7] x [-3, 3], [-6, 12] x [-5, 5]
-# and [-10, 20] x [-8, 8], each 1 D wide with corners rounded with radius 1. About 33,300
-# particles, where the fine particles alone would take 160,000. The kick of `re100` reaches
-# the cylinder after the 20 D from the inflow, so the street is developed by t = 70 (not 35):
-# the figures are taken over t in [80, 120]. See docs/validation.md.
-name = "re100-unconfined"
-"#,
-    re100_case!(
-        x: ["-20.0", "30.0"],
-        y: ["-16.0", "16.0"],
-        t_end: "120.0",
-        snapshot: "100.0",
-        analysis_start: "80.0",
-    ),
-    r#"
+/// The three buffers of the 50 x 32 D Re = 100 domain that take 10 particles per diameter
+/// out to 0.2828 (a string literal).
+macro_rules! re100_far_buffers {
+    () => {
+        r#"
 [[buffers]]
 x_min = -3.0
 x_max = 7.0
@@ -308,6 +282,95 @@ y_max = 8.0
 width = 1.0
 corner_radius = 1.0
 "#
+    };
+}
+
+const RE100: &str = concat!(
+    r#"# Cylinder at Re = 100 for validation against the published St = 0.164-0.167, mean
+# Cd = 1.32-1.35 and Cl amplitude 0.32-0.34 (unconfined), with a lift clean enough to drive a
+# structure every step. 50 x 32 D (blockage 1/32), inflow 20 D upstream, outflow 30 D
+# downstream, periodic in y. Particles of diameter 0.05 (20 per diameter) in x in [-0.7, 4.0],
+# y in [-0.7, 0.7], then 0.0707, 0.1, 0.1414, 0.2 and 0.2828 outwards through five nested
+# buffers (the inner two 0.3 and 0.5 D wide with corners rounded with radius 0.5, the outer
+# three those of `re100-unconfined`); about 37,400 fluid particles. Figures over t in
+# [80, 120]; see docs/validation.md ("The built-in re100"). `re100-compact` is the cheap
+# 24 x 12 D single-resolution case, `re100-unconfined` this domain at 10 per diameter.
+name = "re100"
+"#,
+    re100_case!(
+        x: ["-20.0", "30.0"],
+        y: ["-16.0", "16.0"],
+        spacing: "0.05",
+        t_end: "120.0",
+        snapshot: "100.0",
+        analysis_start: "80.0",
+        solver: r#"# The density error is removed by moving the particles, not by accelerating the fluid:
+# the pressure and the force are the divergence-free flow's. Costs about 14 % more work a step.
+density_correction = "positions"
+"#,
+    ),
+    r#"
+[[buffers]]
+x_min = -1.0
+x_max = 4.3
+y_min = -1.0
+y_max = 1.0
+width = 0.3
+corner_radius = 0.5
+
+[[buffers]]
+x_min = -1.7
+x_max = 5.0
+y_min = -1.7
+y_max = 1.7
+width = 0.5
+corner_radius = 0.5
+"#,
+    re100_far_buffers!()
+);
+
+const RE100_COMPACT: &str = concat!(
+    r#"# Cylinder at Re = 100 in a compact domain, single resolution: the quick case, and the base
+# of the tests and the noise studies. Domain height 12 D (blockage 1/12), 10 particles per
+# diameter, inflow 6 D upstream, outflow 18 D downstream, periodic in y; about 28,700
+# particles. The domain raises mean Cd by about half of its +16 % over the published 1.33
+# (measured 1.41-1.44 with 24 D height and the inflow 12 D upstream: --set domain.y_min=-12
+# --set domain.y_max=12 --set domain.x_min=-12, with --t-end 100 --set analysis.start=60).
+# `re100` is the validation case. See docs/validation.md.
+name = "re100-compact"
+"#,
+    re100_case!(
+        x: ["-6.0", "18.0"],
+        y: ["-6.0", "6.0"],
+        spacing: "0.1",
+        t_end: "80.0",
+        snapshot: "50.0",
+        analysis_start: "40.0",
+        solver: "",
+    )
+);
+
+const RE100_UNCONFINED: &str = concat!(
+    r#"# Cylinder at Re = 100 in a domain of low blockage, made affordable by nested buffers:
+# 50 x 32 D (blockage 1/32), inflow 20 D upstream, outflow 30 D downstream, periodic in y.
+# Particles of diameter 0.1 (10 per diameter) near the cylinder, then 0.1414, 0.2 and 0.2828
+# outwards; the three buffers' outer outlines are x in [-3, 7] x [-3, 3], [-6, 12] x [-5, 5]
+# and [-10, 20] x [-8, 8], each 1 D wide with corners rounded with radius 1. About 33,300
+# particles, where the fine particles alone would take 160,000. The kick reaches the cylinder
+# after the 20 D from the inflow, so the street is developed by t = 70 (not 35 as in
+# `re100-compact`): the figures are taken over t in [80, 120]. See docs/validation.md.
+name = "re100-unconfined"
+"#,
+    re100_case!(
+        x: ["-20.0", "30.0"],
+        y: ["-16.0", "16.0"],
+        spacing: "0.1",
+        t_end: "120.0",
+        snapshot: "100.0",
+        analysis_start: "80.0",
+        solver: "",
+    ),
+    re100_far_buffers!()
 );
 
 const TAYLOR_GREEN: &str = r#"# Taylor-Green vortex on the periodic unit square, Re = 100:

@@ -1115,7 +1115,7 @@ mod tests {
 
     #[test]
     fn negative_reynolds_number_is_named() {
-        let scene = Scene::load("re100").unwrap();
+        let scene = Scene::load("re100-compact").unwrap();
         let e = scene.with_overrides(&["fluid.re=-5".into()]).unwrap_err();
         assert_eq!(e.key, "fluid.re");
         assert!(e.message.contains("positive"));
@@ -1132,7 +1132,7 @@ mod tests {
         assert_eq!(kick.velocity(7.01), 0.0);
         assert!((kick.velocity(6.0) - 0.2).abs() < 1e-15);
         assert!((kick.velocity(5.5) - 0.1).abs() < 1e-12);
-        let scene = Scene::load("re100").unwrap();
+        let scene = Scene::load("re100-compact").unwrap();
         for (set, key) in [
             ("inflow.kick.duration=0.0", "inflow.kick.duration"),
             ("inflow.kick.start=-1.0", "inflow.kick.start"),
@@ -1309,7 +1309,7 @@ mod tests {
 
     #[test]
     fn mean_fields_cells_are_validated_with_their_key() {
-        let scene = Scene::load("re100").unwrap();
+        let scene = Scene::load("re100-compact").unwrap();
         for bad in ["-0.5", "nan", "1e-4"] {
             let e = scene
                 .with_overrides(&[format!("output.mean_fields={bad}")])

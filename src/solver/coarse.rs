@@ -26,7 +26,7 @@ const SPACINGS_PER_CELL: f64 = 12.0;
 /// The cell count at most (about): the band LU is serial and costs n b². On one grid of
 /// 1,040 cells of one size (b ≈ 2 √n) it took 2.9 % of the instructions of a step of
 /// `re100-unconfined`; twelve spacings of their own particles make 428 cells there, 208 in `seed`
-/// and `seed-single` and 200 in `re100`.
+/// and `seed-single` and 200 in `re100-compact`.
 const COARSE_CELLS: usize = 1024;
 
 /// At most this many base cells along an axis.

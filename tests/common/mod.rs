@@ -3,9 +3,9 @@
 
 use karman::{Scene, Simulation};
 
-/// re100 on an 8 × 5 domain (≈ 3,900 particles): a cylinder run of a few seconds.
+/// re100-compact on an 8 × 5 domain (≈ 3,900 particles): a cylinder run of a few seconds.
 pub fn small_cylinder() -> Scene {
-    Scene::load("re100")
+    Scene::load("re100-compact")
         .unwrap()
         .with_overrides(&[
             "domain.x_min=-3.0".into(),
