@@ -253,6 +253,22 @@ start = "#,
     };
 }
 
+/// The 50 x 32 D Re = 100 case (blockage 1/32) to t = 120, figures over [80, 120], at the
+/// given spacing near the cylinder and with the given `[solver]` lines (a string literal).
+macro_rules! re100_unconfined_case {
+    (spacing: $spacing:literal, solver: $solver:literal $(,)?) => {
+        re100_case!(
+            x: ["-20.0", "30.0"],
+            y: ["-16.0", "16.0"],
+            spacing: $spacing,
+            t_end: "120.0",
+            snapshot: "100.0",
+            analysis_start: "80.0",
+            solver: $solver,
+        )
+    };
+}
+
 /// The three buffers of the 50 x 32 D Re = 100 domain that take 10 particles per diameter
 /// out to 0.2828 (a string literal).
 macro_rules! re100_far_buffers {
@@ -297,13 +313,8 @@ const RE100: &str = concat!(
 # 24 x 12 D single-resolution case, `re100-unconfined` this domain at 10 per diameter.
 name = "re100"
 "#,
-    re100_case!(
-        x: ["-20.0", "30.0"],
-        y: ["-16.0", "16.0"],
+    re100_unconfined_case!(
         spacing: "0.05",
-        t_end: "120.0",
-        snapshot: "100.0",
-        analysis_start: "80.0",
         solver: r#"# The density error is removed by moving the particles, not by accelerating the fluid:
 # the pressure and the force are the divergence-free flow's. Costs about 14 % more work a step.
 density_correction = "positions"
@@ -361,15 +372,7 @@ const RE100_UNCONFINED: &str = concat!(
 # `re100-compact`): the figures are taken over t in [80, 120]. See docs/validation.md.
 name = "re100-unconfined"
 "#,
-    re100_case!(
-        x: ["-20.0", "30.0"],
-        y: ["-16.0", "16.0"],
-        spacing: "0.1",
-        t_end: "120.0",
-        snapshot: "100.0",
-        analysis_start: "80.0",
-        solver: "",
-    ),
+    re100_unconfined_case!(spacing: "0.1", solver: ""),
     re100_far_buffers!()
 );
 
