@@ -58,8 +58,13 @@ enum Study {
     /// Cd and Cl amplitude against wall time → error-vs-runtime.csv, .md and .png.
     ErrorVsTime {
         /// Coarse ladder to t = 1 (checks the machinery, not the figures).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "finest")]
         quick: bool,
+        /// Add a D/d = 20 rung: `seed-single` at d = 0.05 (about 120,000 particles) against the
+        /// four-level `seed-4-levels`; about two more hours on 2 cores. The other jobs are the
+        /// plain ladder's, whose finished runs in OUT are reused.
+        #[arg(long)]
+        finest: bool,
         /// Output folder; each job runs in OUT/runs/NAME (default: out/study/error-vs-time[-quick]).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -262,6 +267,7 @@ fn run_study(study: Study) -> Result<(), String> {
     match study {
         Study::ErrorVsTime {
             quick,
+            finest,
             out,
             jobs,
             plan,
@@ -270,6 +276,8 @@ fn run_study(study: Study) -> Result<(), String> {
         } => {
             let ladder = if quick {
                 error_vs_time::Ladder::Quick
+            } else if finest {
+                error_vs_time::Ladder::Finest
             } else {
                 error_vs_time::Ladder::Full
             };

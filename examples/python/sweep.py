@@ -56,8 +56,9 @@ OUT/runs/NAME/summary.json always agrees with the row: for a failed job whose ka
 the driver writes {"status": "failed", "error": CAUSE, "scene": SCENE} (and marks a summary that
 says "ok" for a job that failed anyway as failed, keeping its fields).
 
-Study mode (`--study NAME [--quick]`): the jobs come from `karman study NAME [--quick] --plan`
-(a JSON list in the jobs-file format, with extra keys such as method, re, resolution), run into
+Study mode (`--study NAME [--quick | --finest]`): the jobs come from `karman study NAME
+[--quick | --finest] --plan` (a JSON list in the jobs-file format, with extra keys such as
+method, re, resolution; `--finest`, error-vs-time only, adds the D/d = 20 rung), run into
 OUT/runs/NAME exactly as above; then `karman study NAME [--quick] --out OUT --no-run` reads
 OUT/runs/*/summary.json and writes the study's own outputs (for error-vs-time:
 OUT/error-vs-runtime.csv, .md and .png), the same rows as `karman study NAME [--quick] --out
@@ -547,8 +548,13 @@ def run_sweep(jobs, out_root, csv_path, karman, args):
     return rows
 
 
-def study_plan(karman, study, quick):
-    cmd = [karman, "study", study] + (["--quick"] if quick else []) + ["--plan"]
+def study_flags(args):
+    """The study's variant flags, passed to both `--plan` and `--no-run`."""
+    return (["--quick"] if args.quick else []) + (["--finest"] if args.finest else [])
+
+
+def study_plan(karman, study, flags):
+    cmd = [karman, "study", study] + flags + ["--plan"]
     try:
         proc = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True)
     except OSError as e:
@@ -581,6 +587,8 @@ def parse_args(argv):
                    help="take the jobs from `karman study NAME --plan` and finish with "
                         "`karman study NAME --out OUT --no-run` (e.g. error-vs-time)")
     p.add_argument("--quick", action="store_true", help="with --study: the study's quick variant")
+    p.add_argument("--finest", action="store_true",
+                   help="with --study error-vs-time: add the D/d = 20 rung")
     p.add_argument("--workers", type=int, default=2,
                    help="LocalCluster worker processes, one thread each (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -604,6 +612,10 @@ def parse_args(argv):
         p.error("give a jobs file, or --study NAME")
     if args.quick and not args.study:
         p.error("--quick goes with --study")
+    if args.finest and args.study != "error-vs-time":
+        p.error("--finest goes with --study error-vs-time")
+    if args.finest and args.quick:
+        p.error("--finest and --quick exclude each other")
     if args.workers < 1:
         p.error("--workers must be at least 1")
     if args.allowed_failures < 0:
@@ -621,7 +633,7 @@ def main(argv=None):
     csv_path = (args.csv or out_root / "sweep.csv").resolve()
 
     if args.study:
-        data, source = study_plan(karman, args.study, args.quick)
+        data, source = study_plan(karman, args.study, study_flags(args))
     else:
         source = str(args.jobs)
         try:
@@ -649,7 +661,7 @@ def main(argv=None):
     status = 1 if failed else 0
 
     if args.study:
-        cmd = [karman, "study", args.study] + (["--quick"] if args.quick else []) + \
+        cmd = [karman, "study", args.study] + study_flags(args) + \
               ["--out", str(out_root), "--no-run"]
         print(f"sweep: {' '.join(cmd)}", flush=True)
         try:

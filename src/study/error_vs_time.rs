@@ -1,6 +1,7 @@
 //! Error against run time: a ladder of resolutions, single-resolution (`seed-single`) and
-//! multi-resolution (`seed`), at Re = 100 and Re = 1000, each run to its end and its St, mean Cd
-//! and Cl amplitude compared with two references:
+//! multi-resolution (`seed`; `seed-4-levels` on the optional D/d = 20 rung), at Re = 100 and
+//! Re = 1000, each run to its end and its St, mean Cd and Cl amplitude compared with two
+//! references:
 //!
 //! * the published values for the unconfined cylinder (design.md; the ladder's domain is
 //!   10 D high, so blockage is part of this error), and
@@ -26,6 +27,10 @@ use std::sync::Mutex;
 pub enum Ladder {
     /// D/d = 5, 7.07, 10 to t = 100: the documented study (about two hours on one core).
     Full,
+    /// `Full` and a D/d = 20 rung: fine particles everywhere (about 120,000) against the
+    /// four-level `seed-4-levels` (about 38,000), which at this resolution is the layout the
+    /// buffers are for (about two hours more on one core).
+    Finest,
     /// D/d = 4 and 5 to t = 1: checks that the machinery works (CI), not the figures.
     Quick,
 }
@@ -60,19 +65,27 @@ impl Job {
 pub fn plan(ladder: Ladder) -> Vec<Job> {
     let (spacings, t_end): (&[f64], f64) = match ladder {
         Ladder::Full => (&[0.2, 0.1414, 0.1], 100.0),
+        Ladder::Finest => (&[0.2, 0.1414, 0.1, 0.05], 100.0),
         Ladder::Quick => (&[0.25, 0.2], 1.0),
     };
     let mut jobs = Vec::new();
     for re in [100.0, 1000.0] {
-        for (method, scene) in [("single", "seed-single"), ("multi", "seed")] {
+        for method in ["single", "multi"] {
             for &d in spacings {
+                let scene = match method {
+                    "single" => "seed-single",
+                    // With two levels, D/d = 20 would leave most of the domain fine; four
+                    // levels (0.05 to 0.1414) keep the coarse particles of `seed` outside.
+                    _ if d <= 0.05 => "seed-4-levels",
+                    _ => "seed",
+                };
                 let mut set = vec![
                     format!("fluid.re={re:?}"),
                     format!("particles.spacing={d:?}"),
                     // The study reads summaries; VTK frames would only fill the disk.
                     "output.vtk_interval=0.0".to_string(),
                 ];
-                if re < 500.0 && ladder == Ladder::Full {
+                if re < 500.0 && ladder != Ladder::Quick {
                     // At Re = 100 the street is periodic from t ≈ 50 (docs/validation.md).
                     set.push("analysis.start=60.0".to_string());
                 }
@@ -378,7 +391,8 @@ fn read_row(job: &Job, out: &Path) -> Row {
 }
 
 /// Richardson extrapolation from the three finest single-resolution runs where they converge
-/// monotonically; otherwise the finest single-resolution value.
+/// monotonically; otherwise the finest single-resolution value. The spacings need not shrink
+/// by a constant ratio (the `Finest` ladder's last step is 2, the others √2).
 fn domain_references(rows: &[Row], re: f64) -> [Option<DomainReference>; 3] {
     let mut single: Vec<&Row> = rows
         .iter()
@@ -397,32 +411,47 @@ fn domain_references(rows: &[Row], re: f64) -> [Option<DomainReference>; 3] {
                 value: v,
                 order: None,
             }),
-            n => {
-                let [(_, f1), (s2, f2), (s3, f3)] = [values[n - 3], values[n - 2], values[n - 1]];
-                Some(richardson(f1, f2, f3, s2 / s3))
-            }
+            n => Some(richardson([values[n - 3], values[n - 2], values[n - 1]])),
         };
     }
     refs
 }
 
-/// Extrapolate f1 (coarsest), f2, f3 (finest) at a constant refinement ratio r; the finest
-/// value when the three do not converge monotonically.
-pub fn richardson(f1: f64, f2: f64, f3: f64, r: f64) -> DomainReference {
+/// Extrapolate from three (spacing, value) points, coarsest first, assuming f(d) = f₀ + C dᵖ;
+/// the finest value when the three do not converge monotonically at an order in [0.5, 4].
+/// With a constant refinement ratio r the order is ln(e₁₂/e₂₃)/ln r; with unequal ratios it
+/// solves (d₁ᵖ − d₂ᵖ)/(d₂ᵖ − d₃ᵖ) = e₁₂/e₂₃, whose left side grows with p, by bisection.
+pub fn richardson(points: [(f64, f64); 3]) -> DomainReference {
+    let [(d1, f1), (d2, f2), (d3, f3)] = points;
     let (e12, e23) = (f1 - f2, f2 - f3);
-    let p = (e12 / e23).ln() / r.ln();
+    let finest = DomainReference {
+        value: f3,
+        order: None,
+    };
     // Monotone, and at an order a consistent scheme can have: an order near 0 would put the
     // "limit" far outside the data.
-    if e12 * e23 > 0.0 && (0.5..=4.0).contains(&p) {
-        DomainReference {
-            value: f3 - e23 / (r.powf(p) - 1.0),
-            order: Some(p),
+    let (p_min, p_max) = (0.5, 4.0);
+    if !(e12 * e23 > 0.0 && d1 > d2 && d2 > d3 && d3 > 0.0) {
+        return finest;
+    }
+    let ratio = e12 / e23;
+    let mismatch = |p: f64| (d1.powf(p) - d2.powf(p)) / (d2.powf(p) - d3.powf(p)) - ratio;
+    if mismatch(p_min) > 0.0 || mismatch(p_max) < 0.0 {
+        return finest;
+    }
+    let (mut lo, mut hi) = (p_min, p_max);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if mismatch(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
         }
-    } else {
-        DomainReference {
-            value: f3,
-            order: None,
-        }
+    }
+    let p = 0.5 * (lo + hi);
+    DomainReference {
+        value: f3 - e23 / ((d2 / d3).powf(p) - 1.0),
+        order: Some(p),
     }
 }
 
@@ -617,19 +646,32 @@ mod tests {
     #[test]
     fn richardson_recovers_a_second_order_sequence() {
         // f(d) = 1 + d²: at d = 0.4, 0.2, 0.1 (r = 2) the limit is 1 and the order 2.
-        let r = richardson(1.16, 1.04, 1.01, 2.0);
+        let r = richardson([(0.4, 1.16), (0.2, 1.04), (0.1, 1.01)]);
         assert!((r.value - 1.0).abs() < 1e-12, "{r:?}");
         assert!((r.order.unwrap() - 2.0).abs() < 1e-9);
         // Oscillating: no extrapolation, the finest value.
-        let r = richardson(1.1, 0.9, 1.05, 2.0);
+        let r = richardson([(0.4, 1.1), (0.2, 0.9), (0.1, 1.05)]);
         assert_eq!((r.value, r.order), (1.05, None));
     }
 
     #[test]
+    fn richardson_with_unequal_refinement_ratios() {
+        // The Finest ladder's last three spacings (ratios √2 and 2); f(d) = 2 − 3 d^1.5.
+        let f = |d: f64| 2.0 - 3.0 * d.powf(1.5);
+        let r = richardson([0.1414, 0.1, 0.05].map(|d| (d, f(d))));
+        assert!((r.order.unwrap() - 1.5).abs() < 1e-9, "{r:?}");
+        assert!((r.value - 2.0).abs() < 1e-9, "{r:?}");
+        // Converging monotonically but at an order outside [0.5, 4]: the finest value.
+        let g = |d: f64| 1.0 + d.powf(0.2);
+        let r = richardson([0.1414, 0.1, 0.05].map(|d| (d, g(d))));
+        assert_eq!((r.value, r.order), (g(0.05), None));
+    }
+
+    #[test]
     fn plan_names_are_unique_and_scenes_valid() {
-        for ladder in [Ladder::Quick, Ladder::Full] {
+        for (ladder, count) in [(Ladder::Quick, 8), (Ladder::Full, 12), (Ladder::Finest, 16)] {
             let jobs = plan(ladder);
-            assert_eq!(jobs.len(), 12 - 4 * (ladder == Ladder::Quick) as usize);
+            assert_eq!(jobs.len(), count);
             let mut names: Vec<_> = jobs.iter().map(|j| j.name.as_str()).collect();
             names.sort();
             names.dedup();
@@ -641,6 +683,15 @@ mod tests {
                 assert_eq!(scene.buffers.is_empty(), job.method == "single");
             }
         }
+        // The Finest ladder is the Full one and a rung: a study run without the rung is reused.
+        let (full, finest) = (plan(Ladder::Full), plan(Ladder::Finest));
+        assert!(full.iter().all(|j| finest.contains(j)));
+        let four_levels = finest
+            .iter()
+            .find(|j| j.name == "multi-re1000-d0.05")
+            .unwrap();
+        assert_eq!(four_levels.scene, "seed-4-levels");
+        assert_eq!(four_levels.scene().unwrap().buffers.len(), 3);
     }
 
     #[test]

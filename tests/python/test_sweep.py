@@ -176,5 +176,18 @@ def test_study_mode_gives_the_rust_study_rows(tmp_path):
     assert sweep_rows and all(r["status"] == "ok" for r in sweep_rows)
 
 
+def test_study_variant_flags_are_checked(tmp_path):
+    # --finest adds error-vs-time's D/d = 20 rung; elsewhere, or with --quick, it is refused
+    # before anything runs.
+    for args, message in [
+        (["--study", "stability", "--finest"], "--finest goes with --study error-vs-time"),
+        (["--study", "error-vs-time", "--finest", "--quick"], "exclude each other"),
+        (["--finest"], "give a jobs file, or --study NAME"),
+    ]:
+        status, log = sweep(*args, "--out", tmp_path / "x", "--karman", KARMAN)
+        assert status == 2 and message in log, (args, log)
+        assert not (tmp_path / "x").exists()
+
+
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q", "-rs"]))
