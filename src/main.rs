@@ -61,8 +61,9 @@ enum Study {
         #[arg(long, conflicts_with = "finest")]
         quick: bool,
         /// Add a D/d = 20 rung: `seed-single` at d = 0.05 (about 120,000 particles) against the
-        /// four-level `seed-4-levels`; about two more hours on 2 cores. The other jobs are the
-        /// plain ladder's, whose finished runs in OUT are reused.
+        /// four-level `seed-4-levels`: four more jobs of 15 to 50 minutes each on one thread,
+        /// about an hour on 2 cores. The other jobs are the plain ladder's, whose finished runs
+        /// in OUT are reused.
         #[arg(long)]
         finest: bool,
         /// Output folder; each job runs in OUT/runs/NAME (default: out/study/error-vs-time[-quick]).

@@ -29,7 +29,7 @@ pub enum Ladder {
     Full,
     /// `Full` and a D/d = 20 rung: fine particles everywhere (about 120,000) against the
     /// four-level `seed-4-levels` (about 38,000), which at this resolution is the layout the
-    /// buffers are for (about two hours more on one core).
+    /// buffers are for (four more jobs, about 1.7 hours on one core).
     Finest,
     /// D/d = 4 and 5 to t = 1: checks that the machinery works (CI), not the figures.
     Quick,
