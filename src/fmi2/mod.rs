@@ -215,23 +215,16 @@ impl Instance {
     /// Re or d_small as it is run: the built simulation's; before the build, the value set, or
     /// else the scene's own (the start value if the scene cannot be read yet).
     fn scene_value(&self, r: fmi2ValueReference) -> f64 {
-        let of = |scene: &Scene| {
-            if r == vr::RE {
-                scene.fluid.re
-            } else {
-                scene.particles.spacing
-            }
+        // The value set, the scene's field, and the model description's start value (the
+        // default scene's), the fallback while the scene cannot be read.
+        let (set, of, start): (Option<f64>, fn(&Scene) -> f64, f64) = if r == vr::RE {
+            (self.params.re, |s| s.fluid.re, 1000.0)
+        } else {
+            (self.params.d_small, |s| s.particles.spacing, 0.1)
         };
         if let Some(sim) = &self.sim {
             return of(sim.scene());
         }
-        let set = if r == vr::RE {
-            self.params.re
-        } else {
-            self.params.d_small
-        };
-        // The fallback is the start value of the model description (the default scene's).
-        let start = if r == vr::RE { 1000.0 } else { 0.1 };
         set.or_else(|| self.resolve_scene().ok().as_ref().map(of))
             .unwrap_or(start)
     }
