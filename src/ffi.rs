@@ -273,7 +273,9 @@ pub unsafe extern "C" fn karman_create_with_overrides(
     })
 }
 
-/// Create a simulation from scene TOML text (the format of `karman scene NAME`).
+/// Create a simulation from scene TOML text (the format of `karman scene NAME`). The text
+/// may start from a built-in scene and give only what differs, e.g.
+/// `base = "seed"` then `[fluid]` `re = 200.0`; a base file is looked for in the working folder.
 /// On success `*out` receives a new instance, to be freed with `karman_free`.
 ///
 /// # Safety
@@ -286,7 +288,7 @@ pub unsafe extern "C" fn karman_create_from_toml(
     guard(|| unsafe { create_into(out, || Ok(Scene::from_toml(str_arg(toml, "toml")?)?)) })
 }
 
-/// Create a simulation from a scene `.toml` file.
+/// Create a simulation from a scene `.toml` file; a `base` file it names is looked for beside it.
 /// On success `*out` receives a new instance, to be freed with `karman_free`.
 ///
 /// # Safety

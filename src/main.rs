@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use karman::run::{run_scene, RunConfig};
 use karman::scene::{builtin, Scene};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -24,7 +24,8 @@ enum Command {
     Run(RunArgs),
     /// Print a built-in scene as TOML, to copy and edit.
     Scene {
-        /// One of the built-in scene names.
+        /// A built-in scene's name (printed as it is kept, with its comments), or a .toml
+        /// file (printed as the solver reads it: its `base` merged in, every default filled).
         name: String,
     },
     /// List the built-in scenes.
@@ -138,8 +139,11 @@ fn main() -> ExitCode {
                 print!("{text}");
                 Ok(())
             }
+            None if Path::new(&name).is_file() => Scene::from_file(Path::new(&name))
+                .map(|scene| print!("{}", scene.to_toml()))
+                .map_err(|e| e.to_string()),
             None => Err(format!(
-                "no built-in scene `{name}` (built in: {})",
+                "no built-in scene `{name}` (built in: {}) and no file of that name",
                 builtin::NAMES.join(", ")
             )),
         },

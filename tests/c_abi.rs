@@ -159,6 +159,33 @@ fn bad_arguments_are_rejected_and_change_nothing() {
 }
 
 #[test]
+fn a_toml_text_may_start_from_a_built_in_scene() {
+    // The small scene again, as a base and the values that differ from it.
+    let text = "base = \"re100-compact\"\n[domain]\nx_min = -3.0\nx_max = 5.0\ny_min = -2.5\n\
+                y_max = 2.5\n[[probes]]\nx = 3.0\ny = 0.0\n";
+    let toml = CString::new(text).unwrap();
+    unsafe {
+        let mut sim = ptr::null_mut();
+        let st = karman_create_from_toml(toml.as_ptr(), &mut sim);
+        assert_eq!(st, KARMAN_OK, "{}", last_error());
+        let reference = small();
+        for s in [sim, reference] {
+            assert_eq!(karman_step(s, 0.02), KARMAN_OK, "{}", last_error());
+        }
+        assert_eq!(force(sim), force(reference));
+        karman_free(sim);
+        karman_free(reference);
+        // A base that is neither built in nor a file is a scene error that names it.
+        let bad = CString::new("base = \"no-such-scene\"\n").unwrap();
+        let mut other = ptr::null_mut();
+        let st = karman_create_from_toml(bad.as_ptr(), &mut other);
+        assert_eq!(st, KARMAN_SCENE_ERROR);
+        assert!(other.is_null());
+        assert!(last_error().contains("no-such-scene"), "{}", last_error());
+    }
+}
+
+#[test]
 fn an_unstable_step_restores_the_state() {
     let sim = small();
     unsafe {

@@ -2,8 +2,11 @@
 //!
 //! A scene is parsed with unknown keys rejected, then validated once by [`Scene::validate`]; every
 //! error names the key at fault and says why. The built-in scenes live in [`builtin`] as
-//! commented TOML text, so `karman scene NAME` prints exactly what the solver reads.
+//! commented TOML text, so `karman scene NAME` prints exactly what the solver reads. A scene
+//! may start from another (`base = "seed"` or `base = "other.toml"`) and change only what
+//! differs ([`base`]).
 
+mod base;
 pub mod builtin;
 mod overrides;
 
@@ -547,18 +550,30 @@ fn default_vorticity_range() -> f64 {
 }
 
 impl Scene {
-    /// Parse a scene from TOML text (unknown keys rejected) and validate it.
+    /// Parse a scene from TOML text (unknown keys rejected) and validate it. A `base` key
+    /// starts the scene from a built-in scene or a file (relative to the working folder);
+    /// see [`base`].
     pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
-        let scene: Scene = toml::from_str(text).map_err(|e| toml_error(&e))?;
-        scene.validate()?;
-        Ok(scene)
+        Scene::from_table(base::resolve(text, Path::new("."), &mut Vec::new(), None)?)
     }
 
-    /// Read a scene from a `.toml` file.
+    /// Read a scene from a `.toml` file. A `base` file is looked for beside it; a file that
+    /// gives no `name` is named after itself (`cases/fine.toml` runs as `fine`).
     pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| SceneError::new("", format!("cannot read {}: {e}", path.display())))?;
-        Scene::from_toml(&text)
+        let mut chain: Vec<_> = path.canonicalize().into_iter().collect();
+        let folder = path.parent().unwrap_or(Path::new("."));
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+        Scene::from_table(base::resolve(&text, folder, &mut chain, stem)?)
+    }
+
+    /// Read a scene's TOML tree (unknown keys rejected) and validate it.
+    fn from_table(table: toml::Table) -> Result<Scene, SceneError> {
+        let scene = Scene::deserialize(toml::Value::Table(table))
+            .map_err(|e| SceneError::new("", e.message()))?;
+        scene.validate()?;
+        Ok(scene)
     }
 
     /// A built-in scene by name, or a `.toml` file.
@@ -1081,13 +1096,6 @@ impl Scene {
         }
         Ok(())
     }
-}
-
-/// Turn a TOML/serde error into a scene error that names the key.
-fn toml_error(e: &toml::de::Error) -> SceneError {
-    let msg = e.message().to_string();
-    // serde reports unknown keys as "unknown field `x`, expected one of ..."
-    SceneError::new("", msg)
 }
 
 #[cfg(test)]
