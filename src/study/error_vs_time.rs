@@ -293,6 +293,8 @@ pub struct DomainReference {
     pub value: f64,
     /// Observed order of convergence, when extrapolated.
     pub order: Option<f64>,
+    /// Why the finest value stands in, when not extrapolated ("" when extrapolated).
+    pub why_not_extrapolated: &'static str,
 }
 
 impl DomainReference {
@@ -301,6 +303,15 @@ impl DomainReference {
             "richardson"
         } else {
             "finest-single"
+        }
+    }
+
+    /// The finest single-resolution value, standing in for the limit for the reason given.
+    fn finest(value: f64, why: &'static str) -> Self {
+        DomainReference {
+            value,
+            order: None,
+            why_not_extrapolated: why,
         }
     }
 }
@@ -407,10 +418,9 @@ fn domain_references(rows: &[Row], re: f64) -> [Option<DomainReference>; 3] {
             .collect();
         refs[q] = match values.len() {
             0 => None,
-            1 | 2 => values.last().map(|&(_, v)| DomainReference {
-                value: v,
-                order: None,
-            }),
+            1 | 2 => values
+                .last()
+                .map(|&(_, v)| DomainReference::finest(v, "fewer than three runs")),
             n => Some(richardson([values[n - 3], values[n - 2], values[n - 1]])),
         };
     }
@@ -424,20 +434,22 @@ fn domain_references(rows: &[Row], re: f64) -> [Option<DomainReference>; 3] {
 pub fn richardson(points: [(f64, f64); 3]) -> DomainReference {
     let [(d1, f1), (d2, f2), (d3, f3)] = points;
     let (e12, e23) = (f1 - f2, f2 - f3);
-    let finest = DomainReference {
-        value: f3,
-        order: None,
-    };
     // Monotone, and at an order a consistent scheme can have: an order near 0 would put the
     // "limit" far outside the data.
     let (p_min, p_max) = (0.5, 4.0);
-    if !(e12 * e23 > 0.0 && d1 > d2 && d2 > d3 && d3 > 0.0) {
-        return finest;
+    if !(d1 > d2 && d2 > d3 && d3 > 0.0) {
+        return DomainReference::finest(f3, "spacings not decreasing");
+    }
+    if e12 * e23 <= 0.0 {
+        return DomainReference::finest(f3, "not monotone");
     }
     let ratio = e12 / e23;
     let mismatch = |p: f64| (d1.powf(p) - d2.powf(p)) / (d2.powf(p) - d3.powf(p)) - ratio;
-    if mismatch(p_min) > 0.0 || mismatch(p_max) < 0.0 {
-        return finest;
+    if mismatch(p_min) > 0.0 {
+        return DomainReference::finest(f3, "apparent order below 0.5");
+    }
+    if mismatch(p_max) < 0.0 {
+        return DomainReference::finest(f3, "apparent order above 4");
     }
     let (mut lo, mut hi) = (p_min, p_max);
     for _ in 0..100 {
@@ -452,6 +464,7 @@ pub fn richardson(points: [(f64, f64); 3]) -> DomainReference {
     DomainReference {
         value: f3 - e23 / ((d2 / d3).powf(p) - 1.0),
         order: Some(p),
+        why_not_extrapolated: "",
     }
 }
 
@@ -568,7 +581,11 @@ pub fn markdown(rows: &[Row]) -> String {
                 QUANTITIES[q],
                 fig(d.map(|d| d.value), 4),
                 d.map_or("–", |d| d.kind()),
-                fig(d.and_then(|d| d.order), 2),
+                match d {
+                    Some(DomainReference { order: Some(p), .. }) => format!("{p:.2}"),
+                    Some(d) => format!("– ({})", d.why_not_extrapolated),
+                    None => "–".into(),
+                },
                 percent(finest_multi.and_then(|m| m.err_domain[q])),
             ));
         }
@@ -652,6 +669,7 @@ mod tests {
         // Oscillating: no extrapolation, the finest value.
         let r = richardson([(0.4, 1.1), (0.2, 0.9), (0.1, 1.05)]);
         assert_eq!((r.value, r.order), (1.05, None));
+        assert_eq!(r.why_not_extrapolated, "not monotone");
     }
 
     #[test]
@@ -665,6 +683,11 @@ mod tests {
         let g = |d: f64| 1.0 + d.powf(0.2);
         let r = richardson([0.1414, 0.1, 0.05].map(|d| (d, g(d))));
         assert_eq!((r.value, r.order), (g(0.05), None));
+        assert_eq!(r.why_not_extrapolated, "apparent order below 0.5");
+        let g = |d: f64| 1.0 + d.powi(6);
+        let r = richardson([0.1414, 0.1, 0.05].map(|d| (d, g(d))));
+        assert_eq!((r.value, r.order), (g(0.05), None));
+        assert_eq!(r.why_not_extrapolated, "apparent order above 4");
     }
 
     #[test]
