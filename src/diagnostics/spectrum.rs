@@ -58,8 +58,22 @@ fn power_spectrum(x: &[f64], window: bool) -> Vec<f64> {
     buf[..n / 2 + 1].iter().map(|c| c.norm_sqr()).collect()
 }
 
-/// Dominant frequency of the series (t, s) from `start` on; `None` if the window is too short
-/// or the signal is flat.
+/// A frequency is a result only if the window holds at least this many periods of it: with
+/// fewer, the peak lies among the lowest bins, where a window's share of one slow swing, a
+/// start-up transient or a drift (the window's mean is removed, not its trend) look alike.
+pub const MIN_PERIODS: usize = 3;
+
+/// ... and only if its peak stands this many times above the spectrum's median bin: the largest
+/// of M bins of white noise is about log2(M) times their median (13 for a 10⁴-sample window);
+/// the shedding line stood 1.1·10⁵ times above it or more in all sixteen runs of the
+/// error-against-run-time ladder of 2026-12-25, lift and probe, whose Cl ratios reach 1.2.
+pub const MIN_PEAK_OVER_MEDIAN: f64 = 100.0;
+
+/// Dominant frequency of the series (t, s) from `start` on. `None` if the window is too short,
+/// the signal flat or noise (no peak [`MIN_PEAK_OVER_MEDIAN`] times the median), the
+/// spectrum's peak below [`MIN_PERIODS`] periods in the window, or the peak in the last bin (the
+/// sampling's Nyquist frequency: a step-to-step alternation, not a frequency of the flow, and
+/// no neighbour above it to refine it with).
 pub fn dominant_frequency(t: &[f64], s: &[f64], start: f64) -> Option<f64> {
     let (x, dt) = resample(t, s, start)?;
     let n = x.len();
@@ -69,21 +83,25 @@ pub fn dominant_frequency(t: &[f64], s: &[f64], start: f64) -> Option<f64> {
         .enumerate()
         .skip(1)
         .max_by(|a, b| a.1.total_cmp(b.1))?;
-    if pk <= 0.0 {
+    if pk <= 0.0 || k < MIN_PERIODS || k + 1 >= power.len() {
         return None;
     }
-    let mut offset = 0.0;
-    if k + 1 < power.len() {
-        let (a, b, c) = (
-            power[k - 1].max(1e-300).ln(),
-            pk.ln(),
-            power[k + 1].max(1e-300).ln(),
-        );
-        let denom = a - 2.0 * b + c;
-        if denom < 0.0 {
-            offset = (0.5 * (a - c) / denom).clamp(-0.5, 0.5);
-        }
+    let mut sorted = power[1..].to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if pk < MIN_PEAK_OVER_MEDIAN * sorted[sorted.len() / 2] {
+        return None;
     }
+    let (a, b, c) = (
+        power[k - 1].max(1e-300).ln(),
+        pk.ln(),
+        power[k + 1].max(1e-300).ln(),
+    );
+    let denom = a - 2.0 * b + c;
+    let offset = if denom < 0.0 {
+        (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    };
     Some((k as f64 + offset) / (n as f64 * dt))
 }
 
@@ -139,5 +157,52 @@ mod tests {
         let r = high_frequency_ratio(&t, &s, 0.0, 0.6).unwrap();
         assert!((r - 0.1).abs() < 0.01, "{r}");
         assert!(dominant_frequency(&t, &vec![1.0; n], 0.0).is_none());
+    }
+
+    #[test]
+    fn no_frequency_from_a_window_of_too_few_periods_or_at_the_nyquist_edge() {
+        let sine = |f: f64, t: &[f64]| -> Vec<f64> {
+            t.iter()
+                .map(|&ti| (2.0 * std::f64::consts::PI * f * ti).sin())
+                .collect()
+        };
+        // Ten time units sampled every 0.01: 0.2 has 2 periods in the window, 0.5 has 5.
+        let t: Vec<f64> = (0..=1000).map(|i| i as f64 * 0.01).collect();
+        assert!(dominant_frequency(&t, &sine(0.2, &t), 0.0).is_none());
+        let five = dominant_frequency(&t, &sine(0.5, &t), 0.0).unwrap();
+        assert!((five - 0.5).abs() < 0.01, "{five}");
+        // A window of 0.15 (the summary of a 0.3-long run): nothing to report.
+        assert!(dominant_frequency(&t[..31], &sine(0.2, &t)[..31], 0.15).is_none());
+        // A step-to-step alternation (+1, −1, ...) peaks at the Nyquist bin: not a frequency.
+        let alternating: Vec<f64> = (0..t.len()).map(|i| [1.0, -1.0][i % 2]).collect();
+        assert!(dominant_frequency(&t, &alternating, 0.0).is_none());
+        // Noise alone (a step-to-step random sequence) has no frequency; the same noise on a
+        // sine of 1.2 times its rms (a lift ratio of about 0.8, as at 5 particles per diameter)
+        // leaves the sine's.
+        let mut state = 12345u64;
+        let noise: Vec<f64> = (0..t.len())
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        assert!(dominant_frequency(&t, &noise, 0.0).is_none());
+        let noisy: Vec<f64> = sine(0.5, &t)
+            .iter()
+            .zip(&noise)
+            .map(|(s, e)| 0.5 * s + e)
+            .collect();
+        let found = dominant_frequency(&t, &noisy, 0.0).unwrap();
+        assert!((found - 0.5).abs() < 0.01, "{found}");
+        // A drift larger than the oscillation: the window's dominant motion is the drift, and
+        // no harmonic or side lobe above it is reported instead.
+        let drifting: Vec<f64> = sine(0.5, &t)
+            .iter()
+            .zip(&t)
+            .map(|(s, ti)| s + 2.0 * ti)
+            .collect();
+        assert!(dominant_frequency(&t, &drifting, 0.0).is_none());
     }
 }

@@ -245,7 +245,9 @@ mod tests {
         assert_eq!(folder.t.len() as u64, summary.steps);
         let own = folder.analyse(None, None).unwrap();
         assert_eq!(own.analysis_start, 1.0);
-        assert!(own.cd_mean.is_some() && own.strouhal_lift.is_some());
+        assert!(own.cd_mean.is_some() && own.cl_amplitude.is_some());
+        // Two time units hold no three periods of any shedding: no Strouhal number.
+        assert_eq!(own.strouhal_lift, None);
         assert_eq!(own.cd_mean, summary.cd_mean);
         assert_eq!(own.cl_amplitude, summary.cl_amplitude);
         assert_eq!(own.strouhal_probe, summary.strouhal_probe);
