@@ -8,6 +8,7 @@ use crate::multiresolution::{BufferZone, RoundedRect};
 use crate::particles::Kind;
 use crate::solver::Simulation;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::io;
 use std::path::Path;
 
@@ -185,8 +186,9 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
             }
         }
     }
-    // Colour bar.
-    let bar = bar.margin(40, 40, 10, 40);
+    // Colour bar, its symbol in the margin above it.
+    let bar_column = bar;
+    let bar = bar_column.margin(40, 40, 10, 40);
     let (bw, bh) = bar.dim_in_pixel();
     for k in 0..bh {
         let s = 1.0 - 2.0 * k as f64 / (bh.max(2) - 1) as f64;
@@ -204,7 +206,7 @@ fn draw(sim: &Simulation, path: &Path) -> Result<(), Box<dyn std::error::Error>>
         let k = ((1.0 - s) / 2.0 * (bh as f64 - 1.0)) as i32;
         bar.draw(&Text::new(label, (bw as i32 / 3 + 4, k - 6), style.clone()))?;
     }
-    bar.draw(&Text::new("ω", (0, -20), ("sans-serif", 16).into_font()))?;
+    bar_column.draw(&Text::new("ω", (10, 16), ("sans-serif", 16).into_font()))?;
     root.present()?;
     Ok(())
 }
@@ -340,6 +342,24 @@ fn draw_error_vs_time(
                 .y_label_formatter(&sig2)
                 .x_label_formatter(&sig2)
                 .draw()?;
+            if errs.is_empty() {
+                // Say so rather than leave an empty frame: e.g. no run's window held three
+                // shedding periods, so no Strouhal number was measured.
+                let centre = (
+                    0.5 * (w_lo.log10() + w_hi.log10()),
+                    0.5 * (e_lo.log10() + e_hi.log10()),
+                );
+                let style = ("sans-serif", 14)
+                    .into_font()
+                    .color(&RGBColor(90, 90, 90))
+                    .pos(Pos::new(HPos::Center, VPos::Center));
+                chart.draw_series(std::iter::once(Text::new(
+                    "not measured in these runs",
+                    centre,
+                    style,
+                )))?;
+                continue;
+            }
             for (method, color) in [
                 ("single", RGBColor(40, 80, 160)),
                 ("multi", RGBColor(190, 50, 40)),
