@@ -257,6 +257,7 @@ fn run(args: RunArgs) -> Result<(), String> {
             eprintln!("karman: summary in {}", out.join("summary.json").display());
             Ok(())
         }
+        Err(f) if !f.started => Err(format!("the run could not start: {}", f.cause)),
         Err(f) => Err(format!(
             "run failed at t = {:.4}: {} (outputs up to then are in {})",
             f.summary.t_end,

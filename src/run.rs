@@ -58,6 +58,9 @@ pub struct Series {
 pub struct RunFailure {
     pub summary: Box<Summary>,
     pub cause: String,
+    /// False if it failed before its first step: the scene could not be built, or the output
+    /// folder or its files not be made.
+    pub started: bool,
 }
 
 impl std::fmt::Display for RunFailure {
@@ -77,6 +80,9 @@ struct Writers {
 
 impl Writers {
     fn create(dir: &Path, sim: &Simulation) -> io::Result<Writers> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(io::Error::other("it exists and is not a folder"));
+        }
         std::fs::create_dir_all(dir)?;
         // The scene exactly as run (overrides applied), to repeat or analyse the run.
         std::fs::write(dir.join("scene.toml"), sim.scene().to_toml())?;
@@ -137,11 +143,13 @@ pub fn run_scene(
     on_step: &mut dyn FnMut(&Simulation),
 ) -> Result<Summary, RunFailure> {
     let started = Instant::now();
-    let fail = |summary: Summary, cause: String| RunFailure {
+    let fail = |summary: Summary, cause: String, started: bool| RunFailure {
         summary: Box::new(summary),
         cause,
+        started,
     };
-    let mut sim = Simulation::new(scene).map_err(|e| fail(Summary::default(), e.to_string()))?;
+    let mut sim =
+        Simulation::new(scene).map_err(|e| fail(Summary::default(), e.to_string(), false))?;
     let t_end = cfg.t_end.unwrap_or(scene.time.t_end);
     let mut series = Series::default();
     let mut writers = match &cfg.out_dir {
@@ -149,6 +157,7 @@ pub fn run_scene(
             fail(
                 Summary::default(),
                 format!("cannot write to {}: {e}", dir.display()),
+                false,
             )
         })?),
         None => None,
@@ -379,7 +388,7 @@ pub fn run_scene(
     }
     match outcome {
         Ok(()) => Ok(summary),
-        Err(cause) => Err(fail(summary, cause)),
+        Err(cause) => Err(fail(summary, cause, true)),
     }
 }
 
@@ -530,5 +539,30 @@ mod tests {
         let mut unset = scene.clone();
         unset.analysis.start = None;
         assert_eq!(super::analysis_start(&unset, 10.0), 5.0);
+    }
+
+    /// An output path that is a file stops the run before its first step, with the reason, and
+    /// leaves the file as it was.
+    #[test]
+    fn an_output_path_that_is_a_file_is_refused_before_the_run() {
+        let scene = crate::Scene::load("taylor-green")
+            .and_then(|s| s.with_overrides(&["particles.spacing=0.1".into()]))
+            .unwrap();
+        let file = std::env::temp_dir().join(format!("karman-out-file-{}", std::process::id()));
+        std::fs::write(&file, "keep me").unwrap();
+        let cfg = super::RunConfig {
+            out_dir: Some(file.clone()),
+            t_end: Some(0.01),
+            ..super::RunConfig::default()
+        };
+        let failure = super::run_scene(&scene, &cfg, &mut |_| {}).unwrap_err();
+        assert!(!failure.started);
+        assert!(
+            failure.cause.contains("is not a folder"),
+            "{}",
+            failure.cause
+        );
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+        std::fs::remove_file(&file).unwrap();
     }
 }
