@@ -63,8 +63,9 @@ fn power_spectrum(x: &[f64], window: bool) -> Vec<f64> {
 /// start-up transient or a drift (the window's mean is removed, not its trend) look alike.
 pub const MIN_PERIODS: usize = 3;
 
-/// ... and only if its peak stands this many times above the spectrum's median bin: the largest
-/// of M bins of white noise is about log2(M) times their median (13 for a 10⁴-sample window);
+/// A frequency is a result only if its peak stands this many times above the spectrum's median
+/// bin: the largest of M bins of white noise is about log2(M) times their median (12 for a
+/// 10⁴-sample window);
 /// the shedding line stood 1.1·10⁵ times above it or more in all sixteen runs of the
 /// error-against-run-time ladder of 2026-12-25, lift and probe, whose Cl ratios reach 1.2.
 pub const MIN_PEAK_OVER_MEDIAN: f64 = 100.0;
