@@ -379,6 +379,28 @@ fn example_scene(file: &str) -> Scene {
     Scene::from_file(&dir.join(file)).unwrap()
 }
 
+/// `seed-4-levels-wide.toml` (docs/error-vs-runtime.md, "A wider finest region") is
+/// `seed-4-levels` with its three buffers moved out and nothing else changed: its finest region
+/// holds the built-in scene's, so the pair compares the layouts alone.
+#[test]
+fn the_wide_four_level_scene_moves_only_the_buffers() {
+    let wide = example_scene("seed-4-levels-wide.toml");
+    let base = Scene::load("seed-4-levels").unwrap();
+    assert_eq!(wide.name, "seed-4-levels-wide");
+    assert_eq!(wide.buffers.len(), base.buffers.len());
+    for (w, b) in wide.buffers.iter().zip(&base.buffers) {
+        assert!(w.x_min < b.x_min && w.x_max > b.x_max, "{w:?} around {b:?}");
+        assert!(w.y_min < b.y_min && w.y_max > b.y_max, "{w:?} around {b:?}");
+        assert_eq!((w.width, w.corner_radius), (b.width, b.corner_radius));
+    }
+    let mut same = wide.clone();
+    same.name = base.name.clone();
+    same.buffers = base.buffers.clone();
+    assert_eq!(same, base, "differs from seed-4-levels beyond its buffers");
+    let mut sim = Simulation::new(&wide).unwrap();
+    assert_steps_stably(&mut sim, 5);
+}
+
 /// The near-wall refinements of `re100-unconfined` in `examples/scenes` (docs/validation.md)
 /// are that scene with finer particles at the cylinder and buffers added inside its three:
 /// the far field the same to the last value, so the runs differ only near the wall.
