@@ -239,6 +239,37 @@ fn forces_do_not_depend_on_the_thread_count() {
     assert_bitwise_equal(&one, &two);
 }
 
+/// The reordering interval changes only the order of the sums: forces of the small cylinder
+/// with `solver.sort_interval` 3 and the default 25 agree to round-off over 40 steps (relative
+/// to the largest force), yet they are not bitwise equal (the interval is live), and each
+/// interval repeats itself bitwise.
+#[test]
+fn the_sort_interval_moves_forces_by_round_off_only() {
+    let run = |interval: u64| {
+        let scene = small_cylinder()
+            .with_overrides(&[format!("solver.sort_interval={interval}")])
+            .unwrap();
+        let mut sim = Simulation::new(&scene).unwrap();
+        (0..40)
+            .map(|_| sim.step().unwrap().force)
+            .collect::<Vec<_>>()
+    };
+    let (often, default) = (run(3), run(25));
+    assert_bitwise_equal(&often, &run(3));
+    let scale = default
+        .iter()
+        .map(|f| f.fx.abs().max(f.fy.abs()))
+        .fold(0.0, f64::max);
+    let worst = often
+        .iter()
+        .zip(&default)
+        .map(|(a, b)| (a.fx - b.fx).abs().max((a.fy - b.fy).abs()))
+        .fold(0.0, f64::max);
+    eprintln!("sort interval 3 against 25: largest force difference {worst:.3e} of {scale:.3e}");
+    assert!(worst > 0.0, "the interval changed nothing");
+    assert!(worst < 1e-9 * scale, "{worst} against {scale}");
+}
+
 /// A solver option on the small cylinder: the run is stable and plausible, its forces do not
 /// depend on the thread count, and they differ from the defaults' (the option is live).
 fn assert_option_is_stable_and_deterministic(label: &str, option: &str) {

@@ -399,6 +399,12 @@ pub struct Solver {
     /// started without it (docs/validation.md, "The second solve's warm start").
     #[serde(default = "default_position_iterations")]
     pub position_iterations: usize,
+    /// Steps between reorderings of the particles by cell (memory locality; 25 measured
+    /// fastest, docs/targets.md). The reordering changes only the order of the sums, so runs
+    /// with different intervals differ in round-off alone: a cheap ensemble to see how far
+    /// round-off moves a window's mean Cd and Cl amplitude (docs/error-vs-runtime.md).
+    #[serde(default = "default_sort_interval")]
+    pub sort_interval: u64,
 }
 
 /// What the density relaxation's error share moves (`solver.density_correction`).
@@ -456,6 +462,7 @@ impl Default for Solver {
             gradient_correction: GradientCorrection::default(),
             density_correction: DensityCorrection::default(),
             position_iterations: default_position_iterations(),
+            sort_interval: default_sort_interval(),
         }
     }
 }
@@ -522,6 +529,9 @@ fn default_iterations() -> usize {
 }
 fn default_position_iterations() -> usize {
     2
+}
+fn default_sort_interval() -> u64 {
+    25
 }
 
 fn default_max_iterations() -> usize {
@@ -899,6 +909,12 @@ impl Scene {
             iteration_count("solver.max_iterations", s.max_iterations)?;
         }
         iteration_count("solver.position_iterations", s.position_iterations)?;
+        if !(1..=100_000).contains(&s.sort_interval) {
+            return err(
+                "solver.sort_interval",
+                format!("must be in 1..=100000 steps, got {}", s.sort_interval),
+            );
+        }
         within("solver.density_relaxation", s.density_relaxation, 0.0, 1.0)?;
         within("solver.pressure_memory", s.pressure_memory, 0.0, 1.0)?;
         finite("solver.shifting", s.shifting)?;
@@ -1294,6 +1310,17 @@ mod tests {
         for bad in ["0", "1001"] {
             let e = iterations(bad).unwrap_err();
             assert_eq!(e.key, "solver.position_iterations", "{e}");
+        }
+        // The reordering interval: 25 steps unless set, at least one.
+        assert_eq!(scene.solver.sort_interval, 25);
+        let interval =
+            |value: &str| scene.with_overrides(&[format!("solver.sort_interval={value}")]);
+        let changed = interval("7").unwrap();
+        assert_eq!(changed.solver.sort_interval, 7);
+        assert!(changed.to_toml().contains("sort_interval = 7"));
+        for bad in ["0", "100001", "-3", "2.5"] {
+            let e = interval(bad).unwrap_err();
+            assert_eq!(e.key, "solver.sort_interval", "{e}");
         }
     }
 

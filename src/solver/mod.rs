@@ -236,9 +236,6 @@ pub struct Simulation {
     packing: PackingReport,
 }
 
-/// Reorder particles by cell this often (steps), for memory locality.
-const SORT_INTERVAL: u64 = 25;
-
 /// Time constant of the bulk flow's pull towards the inflow, in D/U
 /// ([`Simulation::bulk_flow_acceleration`]).
 const BULK_RELAXATION_TIMES: f64 = 1.0;
@@ -520,7 +517,7 @@ impl Simulation {
             periodicity: self.periodicity,
         };
         let mut reordered = None;
-        if self.totals.steps % SORT_INTERVAL == 0 {
+        if self.totals.steps % self.scene.solver.sort_interval == 0 {
             // Reorder by cell for memory locality; the order is a function of the positions
             // alone, so a restored state replays bitwise.
             let ps = &self.particles;
