@@ -31,10 +31,14 @@ enum Command {
     /// List the built-in scenes.
     Scenes,
     /// The wake's figures (St, mean Cd, Cl amplitude, Cl ratio) of a run folder over another
-    /// window than the run's, printed as JSON with summary.json's keys.
+    /// window than the run's, printed as JSON with summary.json's keys. Given several folders
+    /// (an ensemble, e.g. one scene with different `solver.sort_interval`), each run's figures
+    /// and their spread: mean, sample standard deviation, min and max, and the scene keys the
+    /// runs differ in.
     Analyse {
-        /// A folder `karman run` wrote.
-        dir: PathBuf,
+        /// Folders `karman run` wrote.
+        #[arg(required = true, num_args = 1..)]
+        dirs: Vec<PathBuf>,
         /// Window start (default: the run's own, from its summary.json).
         #[arg(long)]
         start: Option<f64>,
@@ -153,7 +157,7 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
-        Command::Analyse { dir, start, end } => analyse(&dir, start, end),
+        Command::Analyse { dirs, start, end } => analyse(&dirs, start, end),
         Command::Bench { steps } => bench(steps),
         Command::Study(study) => run_study(study),
     };
@@ -166,11 +170,17 @@ fn main() -> ExitCode {
     }
 }
 
-fn analyse(dir: &std::path::Path, start: Option<f64>, end: Option<f64>) -> Result<(), String> {
-    let folder = karman::output::run_folder::RunFolder::read(dir)?;
-    let figures = folder.analyse(start, end)?;
-    let json = serde_json::to_string_pretty(&figures).map_err(|e| e.to_string())?;
-    println!("{json}");
+fn analyse(dirs: &[PathBuf], start: Option<f64>, end: Option<f64>) -> Result<(), String> {
+    use karman::output::run_folder::{EnsembleAnalysis, RunFolder};
+    let folders = dirs
+        .iter()
+        .map(|d| RunFolder::read(d))
+        .collect::<Result<Vec<_>, _>>()?;
+    let json = match folders.as_slice() {
+        [one] => serde_json::to_string_pretty(&one.analyse(start, end)?),
+        _ => serde_json::to_string_pretty(&EnsembleAnalysis::of(&folders, start, end)?),
+    };
+    println!("{}", json.map_err(|e| e.to_string())?);
     Ok(())
 }
 

@@ -159,6 +159,118 @@ impl RunFolder {
     }
 }
 
+/// One figure over the runs of an ensemble that have it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spread {
+    /// Runs that gave the figure (a run without it, e.g. no Strouhal number, is left out).
+    pub runs: usize,
+    pub mean: f64,
+    /// Sample standard deviation (n − 1); 0 for a single run.
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    fn of(values: impl Iterator<Item = Option<f64>>) -> Option<Spread> {
+        let v: Vec<f64> = values.flatten().collect();
+        let n = v.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = if n > 1 {
+            v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+        } else {
+            0.0
+        };
+        Some(Spread {
+            runs: n,
+            mean,
+            std: var.sqrt(),
+            min: v.iter().copied().fold(f64::INFINITY, f64::min),
+            max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+/// The figures of several run folders over the same window, and their spread: e.g. runs of
+/// one scene differing only in `solver.sort_interval` (round-off alone), to tell a difference
+/// between two layouts from what round-off moves (`karman analyse DIR DIR ...`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnsembleAnalysis {
+    pub runs: Vec<WindowAnalysis>,
+    /// The scene keys (dotted paths) whose values differ between the runs, output settings
+    /// aside: what the ensemble varies.
+    pub scenes_differ_in: Vec<String>,
+    pub strouhal_probe: Option<Spread>,
+    pub strouhal_lift: Option<Spread>,
+    pub cd_mean: Option<Spread>,
+    pub cl_amplitude: Option<Spread>,
+    pub cl_high_frequency_ratio: Option<Spread>,
+}
+
+impl EnsembleAnalysis {
+    /// Each folder over the window `start`..`end` (each run's own where not given).
+    pub fn of(
+        folders: &[RunFolder],
+        start: Option<f64>,
+        end: Option<f64>,
+    ) -> Result<EnsembleAnalysis, String> {
+        if folders.is_empty() {
+            return Err("no run folders".into());
+        }
+        let runs = folders
+            .iter()
+            .map(|f| f.analyse(start, end))
+            .collect::<Result<Vec<_>, _>>()?;
+        let spread =
+            |figure: fn(&WindowAnalysis) -> Option<f64>| Spread::of(runs.iter().map(figure));
+        Ok(EnsembleAnalysis {
+            scenes_differ_in: differing_keys(folders.iter().map(|f| &f.scene)),
+            strouhal_probe: spread(|r| r.strouhal_probe),
+            strouhal_lift: spread(|r| r.strouhal_lift),
+            cd_mean: spread(|r| r.cd_mean),
+            cl_amplitude: spread(|r| r.cl_amplitude),
+            cl_high_frequency_ratio: spread(|r| r.cl_high_frequency_ratio),
+            runs,
+        })
+    }
+}
+
+/// Dotted paths of the leaf values (arrays whole) that are not the same in every scene;
+/// `output` and `name` left out.
+fn differing_keys<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<String> {
+    fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+        for (key, value) in table {
+            let path = if prefix.is_empty() {
+                key.clone()
+            } else {
+                format!("{prefix}.{key}")
+            };
+            match value {
+                toml::Value::Table(t) => flatten(&path, t, out),
+                v => out.push((path, v.clone())),
+            }
+        }
+    }
+    let leaves: Vec<std::collections::BTreeMap<String, toml::Value>> = scenes
+        .map(|scene| {
+            let mut table: toml::Table = toml::from_str(&scene.to_toml()).unwrap_or_default();
+            table.remove("output");
+            table.remove("name");
+            let mut out = Vec::new();
+            flatten("", &table, &mut out);
+            out.into_iter().collect()
+        })
+        .collect();
+    let keys: std::collections::BTreeSet<&String> = leaves.iter().flat_map(|l| l.keys()).collect();
+    keys.into_iter()
+        .filter(|k| leaves.iter().any(|l| l.get(*k) != leaves[0].get(*k)))
+        .cloned()
+        .collect()
+}
+
 /// The named columns of a CSV file of numbers with a header row. A last row cut short (a run
 /// killed while writing it) is left out; any other row that is not numbers is an error.
 fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String> {
@@ -214,6 +326,75 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("karman-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         dir
+    }
+
+    /// The spread of a figure over the runs that have it: sample standard deviation.
+    #[test]
+    fn a_spread_is_over_the_runs_that_have_the_figure() {
+        let s = Spread::of([Some(1.0), None, Some(3.0), Some(2.0)].into_iter()).unwrap();
+        assert_eq!(
+            (s.runs, s.mean, s.std, s.min, s.max),
+            (3, 2.0, 1.0, 1.0, 3.0)
+        );
+        let one = Spread::of([Some(0.5)].into_iter()).unwrap();
+        assert_eq!((one.runs, one.std), (1, 0.0));
+        assert_eq!(Spread::of([None, None].into_iter()), None);
+    }
+
+    /// Two runs of one scene with different reordering intervals: an ensemble whose scenes
+    /// differ in that key alone, whose figures agree to round-off, and whose spread lies
+    /// between its runs'.
+    #[test]
+    fn an_ensemble_of_run_folders_gives_each_run_and_the_spread() {
+        let base = Scene::load("re100-compact")
+            .and_then(|s| {
+                s.with_overrides(&[
+                    "particles.spacing=0.25".into(),
+                    "domain.x_min=-3.0".into(),
+                    "domain.x_max=8.0".into(),
+                    "domain.y_min=-3.0".into(),
+                    "domain.y_max=3.0".into(),
+                    "probes=[{x=3.0,y=0.5}]".into(),
+                    "analysis.start=0.5".into(),
+                    "output.snapshots=[]".into(),
+                ])
+            })
+            .unwrap();
+        let folders: Vec<RunFolder> = [3, 25]
+            .iter()
+            .map(|interval| {
+                let scene = base
+                    .with_overrides(&[format!("solver.sort_interval={interval}")])
+                    .unwrap();
+                let dir = temp_folder(&format!("ensemble-{interval}"));
+                let cfg = RunConfig {
+                    out_dir: Some(dir.clone()),
+                    t_end: Some(1.0),
+                    ..RunConfig::default()
+                };
+                run_scene(&scene, &cfg, &mut |_| {}).expect("the run succeeds");
+                RunFolder::read(&dir).unwrap()
+            })
+            .collect();
+        let e = EnsembleAnalysis::of(&folders, None, None).unwrap();
+        assert_eq!(e.runs.len(), 2);
+        assert_eq!(e.scenes_differ_in, vec!["solver.sort_interval".to_string()]);
+        let cd = e.cd_mean.clone().unwrap();
+        let (a, b) = (e.runs[0].cd_mean.unwrap(), e.runs[1].cd_mean.unwrap());
+        assert_eq!(cd.runs, 2);
+        assert_eq!((cd.min, cd.max), (a.min(b), a.max(b)));
+        assert!(cd.min <= cd.mean && cd.mean <= cd.max);
+        assert!(cd.std < 1e-9 * cd.mean.abs(), "{cd:?}");
+        // Half a time unit holds no shedding period: no Strouhal number in either run.
+        assert_eq!(e.strouhal_lift, None);
+        // The same window for all when given; a bad one is refused.
+        let late = EnsembleAnalysis::of(&folders, Some(0.8), None).unwrap();
+        assert!(late.runs.iter().all(|r| r.analysis_start == 0.8));
+        assert!(EnsembleAnalysis::of(&folders, Some(2.0), None).is_err());
+        assert!(EnsembleAnalysis::of(&[], None, None).is_err());
+        for f in &folders {
+            std::fs::remove_dir_all(&f.dir).unwrap();
+        }
     }
 
     /// Over the run's own window the folder gives the summary's figures bitwise; another
