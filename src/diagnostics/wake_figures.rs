@@ -18,16 +18,43 @@ pub struct WakeSeries<'a> {
 }
 
 /// The figures of a window; `None` where the series has no such figure (no cylinder, no probe,
-/// a window too short or a flat signal). Never NaN.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct WakeFigures {
-    pub strouhal_probe: Option<f64>,
-    pub strouhal_lift: Option<f64>,
-    pub cd_mean: Option<f64>,
-    pub cl_amplitude: Option<f64>,
+/// a window too short or a flat signal). Never NaN. `T` is another thing held per figure,
+/// e.g. an ensemble's spread of it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct WakeFigures<T = Option<f64>> {
+    pub strouhal_probe: T,
+    pub strouhal_lift: T,
+    pub cd_mean: T,
+    pub cl_amplitude: T,
     /// rms of Cl above 3× the shedding frequency over its rms at and below it; the shedding
     /// frequency is the probe's, or the lift's without a probe.
-    pub cl_high_frequency_ratio: Option<f64>,
+    pub cl_high_frequency_ratio: T,
+}
+
+impl<T> WakeFigures<T> {
+    /// The figures in their declared order.
+    pub fn into_array(self) -> [T; 5] {
+        [
+            self.strouhal_probe,
+            self.strouhal_lift,
+            self.cd_mean,
+            self.cl_amplitude,
+            self.cl_high_frequency_ratio,
+        ]
+    }
+
+    /// From the figures in their declared order.
+    pub fn from_array(
+        [strouhal_probe, strouhal_lift, cd_mean, cl_amplitude, ratio]: [T; 5],
+    ) -> Self {
+        WakeFigures {
+            strouhal_probe,
+            strouhal_lift,
+            cd_mean,
+            cl_amplitude,
+            cl_high_frequency_ratio: ratio,
+        }
+    }
 }
 
 /// The figures of the samples with `start ≤ t` (and `t ≤ end` when given), for a cylinder of

@@ -32,11 +32,8 @@ pub struct WindowAnalysis {
     pub analysis_end: f64,
     /// Steps in the window.
     pub samples: usize,
-    pub strouhal_probe: Option<f64>,
-    pub strouhal_lift: Option<f64>,
-    pub cd_mean: Option<f64>,
-    pub cl_amplitude: Option<f64>,
-    pub cl_high_frequency_ratio: Option<f64>,
+    #[serde(flatten)]
+    pub figures: WakeFigures,
 }
 
 impl RunFolder {
@@ -130,13 +127,7 @@ impl RunFolder {
                 "no steps in [{start}, {end_time}]: the run's steps span [{first}, {last}]"
             ));
         }
-        let WakeFigures {
-            strouhal_probe,
-            strouhal_lift,
-            cd_mean,
-            cl_amplitude,
-            cl_high_frequency_ratio,
-        } = scene_wake_figures(
+        let figures = scene_wake_figures(
             &self.scene,
             &self.t,
             (&self.cd, &self.cl),
@@ -150,11 +141,7 @@ impl RunFolder {
             analysis_start: start,
             analysis_end: end_time.min(last),
             samples,
-            strouhal_probe,
-            strouhal_lift,
-            cd_mean,
-            cl_amplitude,
-            cl_high_frequency_ratio,
+            figures,
         })
     }
 }
@@ -203,11 +190,9 @@ pub struct EnsembleAnalysis {
     /// The scene keys (dotted paths) whose values differ between the runs, output settings
     /// aside: what the ensemble varies.
     pub scenes_differ_in: Vec<String>,
-    pub strouhal_probe: Option<Spread>,
-    pub strouhal_lift: Option<Spread>,
-    pub cd_mean: Option<Spread>,
-    pub cl_amplitude: Option<Spread>,
-    pub cl_high_frequency_ratio: Option<Spread>,
+    /// Each figure's spread over the runs that have it.
+    #[serde(flatten)]
+    pub spread: WakeFigures<Option<Spread>>,
 }
 
 impl EnsembleAnalysis {
@@ -224,15 +209,11 @@ impl EnsembleAnalysis {
             .iter()
             .map(|f| f.analyse(start, end))
             .collect::<Result<Vec<_>, _>>()?;
-        let spread =
-            |figure: fn(&WindowAnalysis) -> Option<f64>| Spread::of(runs.iter().map(figure));
+        let per_run: Vec<[Option<f64>; 5]> = runs.iter().map(|r| r.figures.into_array()).collect();
+        let spread = std::array::from_fn(|k| Spread::of(per_run.iter().map(|figures| figures[k])));
         Ok(EnsembleAnalysis {
             scenes_differ_in: differing_keys(folders.iter().map(|f| &f.scene)),
-            strouhal_probe: spread(|r| r.strouhal_probe),
-            strouhal_lift: spread(|r| r.strouhal_lift),
-            cd_mean: spread(|r| r.cd_mean),
-            cl_amplitude: spread(|r| r.cl_amplitude),
-            cl_high_frequency_ratio: spread(|r| r.cl_high_frequency_ratio),
+            spread: WakeFigures::from_array(spread),
             runs,
         })
     }
@@ -322,6 +303,24 @@ mod tests {
     use super::*;
     use crate::run::{run_scene, RunConfig};
 
+    /// `re100-compact` in an 11 × 6 box at 4 particles per diameter, a probe at (3, 0.5).
+    fn small_box(analysis_start: &str) -> Scene {
+        Scene::load("re100-compact")
+            .and_then(|s| {
+                s.with_overrides(&[
+                    "particles.spacing=0.25".into(),
+                    "domain.x_min=-3.0".into(),
+                    "domain.x_max=8.0".into(),
+                    "domain.y_min=-3.0".into(),
+                    "domain.y_max=3.0".into(),
+                    "probes=[{x=3.0,y=0.5}]".into(),
+                    format!("analysis.start={analysis_start}"),
+                    "output.snapshots=[]".into(),
+                ])
+            })
+            .unwrap()
+    }
+
     fn temp_folder(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("karman-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -346,20 +345,7 @@ mod tests {
     /// between its runs'.
     #[test]
     fn an_ensemble_of_run_folders_gives_each_run_and_the_spread() {
-        let base = Scene::load("re100-compact")
-            .and_then(|s| {
-                s.with_overrides(&[
-                    "particles.spacing=0.25".into(),
-                    "domain.x_min=-3.0".into(),
-                    "domain.x_max=8.0".into(),
-                    "domain.y_min=-3.0".into(),
-                    "domain.y_max=3.0".into(),
-                    "probes=[{x=3.0,y=0.5}]".into(),
-                    "analysis.start=0.5".into(),
-                    "output.snapshots=[]".into(),
-                ])
-            })
-            .unwrap();
+        let base = small_box("0.5");
         let folders: Vec<RunFolder> = [3, 25]
             .iter()
             .map(|interval| {
@@ -379,14 +365,17 @@ mod tests {
         let e = EnsembleAnalysis::of(&folders, None, None).unwrap();
         assert_eq!(e.runs.len(), 2);
         assert_eq!(e.scenes_differ_in, vec!["solver.sort_interval".to_string()]);
-        let cd = e.cd_mean.clone().unwrap();
-        let (a, b) = (e.runs[0].cd_mean.unwrap(), e.runs[1].cd_mean.unwrap());
+        let cd = e.spread.cd_mean.clone().unwrap();
+        let (a, b) = (
+            e.runs[0].figures.cd_mean.unwrap(),
+            e.runs[1].figures.cd_mean.unwrap(),
+        );
         assert_eq!(cd.runs, 2);
         assert_eq!((cd.min, cd.max), (a.min(b), a.max(b)));
         assert!(cd.min <= cd.mean && cd.mean <= cd.max);
         assert!(cd.std < 1e-9 * cd.mean.abs(), "{cd:?}");
         // Half a time unit holds no shedding period: no Strouhal number in either run.
-        assert_eq!(e.strouhal_lift, None);
+        assert_eq!(e.spread.strouhal_lift, None);
         // The same window for all when given; a bad one is refused.
         let late = EnsembleAnalysis::of(&folders, Some(0.8), None).unwrap();
         assert!(late.runs.iter().all(|r| r.analysis_start == 0.8));
@@ -401,20 +390,7 @@ mod tests {
     /// window gives its own; bad windows and folders are refused with their reason.
     #[test]
     fn a_run_folder_gives_back_its_summary_figures() {
-        let scene = Scene::load("re100-compact")
-            .and_then(|s| {
-                s.with_overrides(&[
-                    "particles.spacing=0.25".into(),
-                    "domain.x_min=-3.0".into(),
-                    "domain.x_max=8.0".into(),
-                    "domain.y_min=-3.0".into(),
-                    "domain.y_max=3.0".into(),
-                    "probes=[{x=3.0,y=0.5}]".into(),
-                    "analysis.start=1.0".into(),
-                    "output.snapshots=[]".into(),
-                ])
-            })
-            .unwrap();
+        let scene = small_box("1.0");
         let dir = temp_folder("run-folder");
         let cfg = RunConfig {
             out_dir: Some(dir.clone()),
@@ -426,18 +402,21 @@ mod tests {
         assert_eq!(folder.t.len() as u64, summary.steps);
         let own = folder.analyse(None, None).unwrap();
         assert_eq!(own.analysis_start, 1.0);
-        assert!(own.cd_mean.is_some() && own.cl_amplitude.is_some());
+        assert!(own.figures.cd_mean.is_some() && own.figures.cl_amplitude.is_some());
         // Two time units hold no three periods of any shedding: no Strouhal number.
-        assert_eq!(own.strouhal_lift, None);
-        assert_eq!(own.cd_mean, summary.cd_mean);
-        assert_eq!(own.cl_amplitude, summary.cl_amplitude);
-        assert_eq!(own.strouhal_probe, summary.strouhal_probe);
-        assert_eq!(own.strouhal_lift, summary.strouhal_lift);
-        assert_eq!(own.cl_high_frequency_ratio, summary.cl_high_frequency_ratio);
+        assert_eq!(own.figures.strouhal_lift, None);
+        assert_eq!(own.figures.cd_mean, summary.cd_mean);
+        assert_eq!(own.figures.cl_amplitude, summary.cl_amplitude);
+        assert_eq!(own.figures.strouhal_probe, summary.strouhal_probe);
+        assert_eq!(own.figures.strouhal_lift, summary.strouhal_lift);
+        assert_eq!(
+            own.figures.cl_high_frequency_ratio,
+            summary.cl_high_frequency_ratio
+        );
         let later = folder.analyse(Some(2.0), Some(2.5)).unwrap();
         assert_eq!(later.analysis_end, 2.5);
         assert!(later.samples < own.samples && later.samples > 0);
-        assert_ne!(later.cd_mean, own.cd_mean);
+        assert_ne!(later.figures.cd_mean, own.figures.cd_mean);
         let err = folder.analyse(Some(2.5), Some(2.0)).unwrap_err();
         assert!(err.contains("empty"), "{err}");
         let err = folder.analyse(Some(f64::NAN), None).unwrap_err();
