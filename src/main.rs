@@ -129,6 +129,10 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Replace an earlier run in the output folder (its outputs only; other files stay).
+    /// Without it, a folder that holds a run is refused.
+    #[arg(long)]
+    overwrite: bool,
 }
 
 fn main() -> ExitCode {
@@ -206,6 +210,7 @@ fn run(args: RunArgs) -> Result<(), String> {
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    check_output_folder(&out, args.overwrite)?;
     let t_end = args.t_end.unwrap_or(scene.time.t_end);
     let cfg = RunConfig {
         out_dir: Some(out.clone()),
@@ -275,6 +280,35 @@ fn run(args: RunArgs) -> Result<(), String> {
             out.display()
         )),
     }
+}
+
+/// Refuse, before the scene is built, an output path that is a file, or a folder that holds
+/// what a run writes (an earlier run, or a file of one's names) unless `--overwrite` says to
+/// replace it: a run is never lost by a repeated command.
+fn check_output_folder(out: &Path, overwrite: bool) -> Result<(), String> {
+    use karman::output::earlier_run;
+    if out.exists() && !out.is_dir() {
+        return Err(format!(
+            "cannot write to {}: it exists and is not a folder",
+            out.display()
+        ));
+    }
+    let cannot_read = |e: std::io::Error| format!("cannot read {}: {e}", out.display());
+    let Some(what) = earlier_run::describe(out).map_err(cannot_read)? else {
+        return Ok(());
+    };
+    if !overwrite {
+        return Err(format!(
+            "{} holds {what}; pass --overwrite to replace it, or --out DIR to write elsewhere",
+            out.display()
+        ));
+    }
+    let n = earlier_run::outputs(out).map_err(cannot_read)?.len();
+    eprintln!(
+        "karman: --overwrite: replacing {what} in {} ({n} files)",
+        out.display()
+    );
+    Ok(())
 }
 
 fn run_study(study: Study) -> Result<(), String> {

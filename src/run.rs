@@ -28,7 +28,8 @@ pub type PlotFn = fn(&Series, &str, &Path) -> io::Result<()>;
 /// How to run.
 #[derive(Clone, Default)]
 pub struct RunConfig {
-    /// Output folder; `None` writes nothing.
+    /// Output folder; `None` writes nothing. An earlier run's outputs in it are removed
+    /// before this run writes (see [`crate::output::earlier_run`]); other files stay.
     pub out_dir: Option<PathBuf>,
     /// End time (defaults to the scene's `time.t_end`).
     pub t_end: Option<f64>,
@@ -84,6 +85,8 @@ impl Writers {
             return Err(io::Error::other("it exists and is not a folder"));
         }
         std::fs::create_dir_all(dir)?;
+        // A folder never mixes two runs: an earlier run's outputs go before this one writes.
+        crate::output::earlier_run::remove(dir)?;
         // The scene exactly as run (overrides applied), to repeat or analyse the run.
         std::fs::write(dir.join("scene.toml"), sim.scene().to_toml())?;
         let header = |cols: &[&str]| cols.iter().map(|s| s.to_string()).collect::<Vec<_>>();
@@ -564,5 +567,49 @@ mod tests {
         );
         assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
         std::fs::remove_file(&file).unwrap();
+    }
+
+    /// A run into a folder that holds an earlier one leaves only its own outputs there: the
+    /// earlier run's VTK frames and a force table this scene does not write are gone, the
+    /// summary is the new run's, and a file of the user's stays.
+    #[test]
+    fn a_run_replaces_the_earlier_run_in_its_folder_and_nothing_else() {
+        let scene = crate::Scene::load("taylor-green")
+            .and_then(|s| s.with_overrides(&["particles.spacing=0.1".into()]))
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("karman-rerun-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run = |scene: &crate::Scene, t_end: f64| {
+            let cfg = super::RunConfig {
+                out_dir: Some(dir.clone()),
+                t_end: Some(t_end),
+                ..super::RunConfig::default()
+            };
+            super::run_scene(scene, &cfg, &mut |_| {}).unwrap()
+        };
+        let framed = scene
+            .with_overrides(&["output.vtk_interval=0.005".into()])
+            .unwrap();
+        run(&framed, 0.02);
+        assert!(dir.join("vtk/particles_00001.vtu").is_file());
+        std::fs::write(dir.join("forces.csv"), "t,fx,fy,cd,cl\n").unwrap();
+        std::fs::write(dir.join("notes.txt"), "keep me").unwrap();
+
+        let unframed = scene
+            .with_overrides(&["output.vtk_interval=0.0".into()])
+            .unwrap();
+        let second = run(&unframed, 0.01);
+        assert!(!dir.join("vtk").exists());
+        assert!(!dir.join("forces.csv").exists());
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["steps"], second.steps);
+        assert_eq!(summary["t_end"], second.t_end);
+        assert_eq!(
+            std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+            "keep me"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

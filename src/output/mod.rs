@@ -2,6 +2,7 @@
 //! Everything is flushed as it is written, so an interrupted run leaves valid files.
 
 pub mod csv;
+pub mod earlier_run;
 #[cfg(feature = "cli")]
 pub mod picture;
 #[cfg(feature = "cli")]
