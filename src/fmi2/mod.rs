@@ -216,17 +216,20 @@ impl Instance {
     /// else the scene's own (the start value if the scene cannot be read yet).
     fn scene_value(&self, r: fmi2ValueReference) -> f64 {
         // The value set, the scene's field, and the model description's start value (the
-        // default scene's), the fallback while the scene cannot be read.
-        let (set, of, start): (Option<f64>, fn(&Scene) -> f64, f64) = if r == vr::RE {
-            (self.params.re, |s| s.fluid.re, 1000.0)
+        // default scene's, by a test), the fallback while the scene cannot be read.
+        let (set, of): (Option<f64>, fn(&Scene) -> f64) = if r == vr::RE {
+            (self.params.re, |s| s.fluid.re)
         } else {
-            (self.params.d_small, |s| s.particles.spacing, 0.1)
+            (self.params.d_small, |s| s.particles.spacing)
         };
         if let Some(sim) = &self.sim {
             return of(sim.scene());
         }
         set.or_else(|| self.resolve_scene().ok().as_ref().map(of))
-            .unwrap_or(start)
+            .or_else(|| variables::real_start(r))
+            // Both have start values (`re_and_d_small_start_at_the_default_scenes_values`); a
+            // panic here is caught at the FMI boundary and reported, never passed on as a value.
+            .expect("Re and d_small have start values")
     }
 
     /// Build the simulation from the parameters and the inputs.

@@ -73,6 +73,16 @@ const fn v(
 use Causality::*;
 use Type::*;
 
+/// The start value of the Real variable `vr` as the model description writes it (`None` for
+/// outputs and for variables of other types).
+pub fn real_start(vr: u32) -> Option<f64> {
+    VARIABLES
+        .iter()
+        .find(|v| v.vr == vr && matches!(v.ty, Real))
+        .and_then(|v| v.start)
+        .and_then(|s| s.parse().ok())
+}
+
 /// All variables, in the order of the model description (index = position + 1).
 pub const VARIABLES: &[Variable] = &[
     v("inflow_u", Real, vr::INFLOW_U, Input, Some("1.0"),
@@ -222,5 +232,15 @@ mod tests {
         for v in VARIABLES {
             assert_eq!(v.start.is_some(), v.causality != Output, "{}", v.name);
         }
+    }
+
+    /// Re and d_small start at the default scene's values, as their descriptions say; the
+    /// instance falls back on these while its scene cannot be read.
+    #[test]
+    fn re_and_d_small_start_at_the_default_scenes_values() {
+        let scene = crate::Scene::load(crate::scene::builtin::DEFAULT).unwrap();
+        assert_eq!(real_start(vr::RE), Some(scene.fluid.re));
+        assert_eq!(real_start(vr::D_SMALL), Some(scene.particles.spacing));
+        assert_eq!(real_start(vr::FX), None);
     }
 }

@@ -60,6 +60,9 @@ fn test() -> Result<(), String> {
     // rebuild serde, syn and their kin a second time for the tests (time and disk in CI).
     run(cargo().args(["build", "--release", "--workspace", "--all-targets"]))?;
     run(cargo().args(["test", "--release", "--workspace"]))?;
+    // The FMI glue's own unit tests (the variable table, resource URIs) build only with the
+    // `fmu` feature, which the default features leave out.
+    run(cargo().args(["test", "--release", "--lib", "--features", "fmu", "fmi2::"]))?;
     // End to end: the seed's two scenes, briefly, through the installed binary.
     let smoke = root().join("target").join("xtask-smoke");
     let _ = std::fs::remove_dir_all(&smoke);
