@@ -287,14 +287,8 @@ fn run(args: RunArgs) -> Result<(), String> {
 /// replace it: a run is never lost by a repeated command.
 fn check_output_folder(out: &Path, overwrite: bool) -> Result<(), String> {
     use karman::output::earlier_run;
-    if out.exists() && !out.is_dir() {
-        return Err(format!(
-            "cannot write to {}: it exists and is not a folder",
-            out.display()
-        ));
-    }
-    let cannot_read = |e: std::io::Error| format!("cannot read {}: {e}", out.display());
-    let Some(what) = earlier_run::describe(out).map_err(cannot_read)? else {
+    let cannot_write = |e: std::io::Error| format!("cannot write to {}: {e}", out.display());
+    let Some(what) = earlier_run::describe(out).map_err(cannot_write)? else {
         return Ok(());
     };
     if !overwrite {
@@ -303,7 +297,7 @@ fn check_output_folder(out: &Path, overwrite: bool) -> Result<(), String> {
             out.display()
         ));
     }
-    let n = earlier_run::outputs(out).map_err(cannot_read)?.len();
+    let n = earlier_run::outputs(out).map_err(cannot_write)?.len();
     eprintln!(
         "karman: --overwrite: replacing {what} in {} ({n} files)",
         out.display()

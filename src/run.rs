@@ -81,12 +81,10 @@ struct Writers {
 
 impl Writers {
     fn create(dir: &Path, sim: &Simulation) -> io::Result<Writers> {
-        if dir.exists() && !dir.is_dir() {
-            return Err(io::Error::other("it exists and is not a folder"));
-        }
-        std::fs::create_dir_all(dir)?;
-        // A folder never mixes two runs: an earlier run's outputs go before this one writes.
+        // A folder never mixes two runs: an earlier run's outputs go before this one writes
+        // (and a path that is a file is refused here).
         crate::output::earlier_run::remove(dir)?;
+        std::fs::create_dir_all(dir)?;
         // The scene exactly as run (overrides applied), to repeat or analyse the run.
         std::fs::write(dir.join("scene.toml"), sim.scene().to_toml())?;
         let header = |cols: &[&str]| cols.iter().map(|s| s.to_string()).collect::<Vec<_>>();
@@ -544,13 +542,18 @@ mod tests {
         assert_eq!(super::analysis_start(&unset, 10.0), 5.0);
     }
 
+    /// The Taylor–Green box at spacing 0.1: a run of a few steps in well under a second.
+    fn coarse_taylor_green() -> crate::Scene {
+        crate::Scene::load("taylor-green")
+            .and_then(|s| s.with_overrides(&["particles.spacing=0.1".into()]))
+            .unwrap()
+    }
+
     /// An output path that is a file stops the run before its first step, with the reason, and
     /// leaves the file as it was.
     #[test]
     fn an_output_path_that_is_a_file_is_refused_before_the_run() {
-        let scene = crate::Scene::load("taylor-green")
-            .and_then(|s| s.with_overrides(&["particles.spacing=0.1".into()]))
-            .unwrap();
+        let scene = coarse_taylor_green();
         let file = std::env::temp_dir().join(format!("karman-out-file-{}", std::process::id()));
         std::fs::write(&file, "keep me").unwrap();
         let cfg = super::RunConfig {
@@ -574,9 +577,7 @@ mod tests {
     /// summary is the new run's, and a file of the user's stays.
     #[test]
     fn a_run_replaces_the_earlier_run_in_its_folder_and_nothing_else() {
-        let scene = crate::Scene::load("taylor-green")
-            .and_then(|s| s.with_overrides(&["particles.spacing=0.1".into()]))
-            .unwrap();
+        let scene = coarse_taylor_green();
         let dir = std::env::temp_dir().join(format!("karman-rerun-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let run = |scene: &crate::Scene, t_end: f64| {

@@ -25,8 +25,11 @@ const FILES: [&str; 11] = [
 ];
 
 /// The earlier run's outputs in `dir`, in the order they are removed (empty when there are
-/// none, or `dir` does not exist).
+/// none, or `dir` does not exist). A `dir` that is a file is an error: no run can go there.
 pub fn outputs(dir: &Path) -> io::Result<Vec<PathBuf>> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(io::Error::other("it exists and is not a folder"));
+    }
     let mut found: Vec<PathBuf> = FILES
         .iter()
         .map(|name| dir.join(name))
@@ -177,6 +180,21 @@ mod tests {
         assert_eq!(remove(&dir).unwrap(), 1);
         assert!(!dir.join("vtk").exists());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_file_is_no_folder() {
+        let file = std::env::temp_dir().join(format!("karman-earlier-file-{}", std::process::id()));
+        std::fs::write(&file, "keep me").unwrap();
+        for err in [
+            outputs(&file).unwrap_err(),
+            describe(&file).unwrap_err(),
+            remove(&file).unwrap_err(),
+        ] {
+            assert!(err.to_string().contains("is not a folder"), "{err}");
+        }
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+        std::fs::remove_file(&file).unwrap();
     }
 
     #[test]
